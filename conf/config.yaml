@@ -1,0 +1,29 @@
+# The composed config of `python -m parce_bench`. Plugin groups (estimator, mapper, planner)
+# get their nodes from the plugins' parameter dataclasses; YAML files in those folders are
+# presets only. Override anything on the command line, e.g.
+#   python -m parce_bench estimator=knn estimator.k=10 profile=quick task=evaluate
+defaults:
+  - estimator: none
+  - mapper: none
+  - planner: null
+  - scenario: null
+  - profile: default
+  - override hydra/launcher: joblib
+  - _self_
+
+# list | data | train | evaluate | navigate | report | pipeline
+task: pipeline
+seed: 0
+# Navigation trials per scenario; null = the profile's `trials`.
+trials: null
+# torch intra-op threads (written beside every timing); null leaves torch's default.
+torch_threads: 2
+# For task=report: the multirun folder to aggregate.
+sweep_dir: null
+
+hydra:
+  job:
+    chdir: false
+  launcher:
+    # one job per core
+    n_jobs: -1

@@ -1,0 +1,12 @@
+# The default benchmark on a 2-core CPU (DESIGN §7): 96×128 images.
+name: default
+image_height: 96
+image_width: 128
+id_images: 4000
+ood_images: 800
+epochs: 30
+inpainter_epochs: 10
+batch_size: 64
+patience: 4
+trials: 10
+eval_images: null

@@ -1,0 +1,12 @@
+# Tiny sizes for tests and smoke runs (a few minutes end to end).
+name: quick
+image_height: 48
+image_width: 64
+id_images: 480
+ood_images: 96
+epochs: 4
+inpainter_epochs: 2
+batch_size: 32
+patience: 2
+trials: 1
+eval_images: 96

@@ -1,0 +1,106 @@
+"""The Hydra application behind ``python -m parce_bench``.
+
+Before Hydra composes anything, every registered plugin gets a config node generated from its
+parameter dataclass (so the registry and the configs cannot drift apart), and the command
+line's group choices are checked against the registry, so an unknown name fails at once —
+before any sweep job starts — with the known names and the closest match.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import sys
+from importlib import resources
+
+import hydra
+from hydra.core.config_store import ConfigStore
+from omegaconf import DictConfig
+
+from parce_bench.registry import REGISTRIES, unknown_name_message
+
+log = logging.getLogger("parce_bench")
+
+#: Config groups whose options are YAML presets in conf/<group>/ rather than plugins.
+PRESET_GROUPS = ("scenario", "profile")
+
+
+def preset_names(group: str) -> list[str]:
+    """Names of the YAML presets shipped in ``conf/<group>/``."""
+    folder = resources.files("parce_bench.conf") / group
+    if not folder.is_dir():
+        return []
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".yaml"))
+
+
+def known_names(group: str) -> list[str]:
+    """Every selectable option of a config group (plugins, presets or tasks)."""
+    if group == "task":
+        from parce_bench.tasks import TASKS
+
+        return sorted(TASKS)
+    names = set(preset_names(group))
+    if group in REGISTRIES:
+        names |= set(REGISTRIES[group].names())
+    return sorted(names)
+
+
+def plugin_config_class(name: str, cls: type) -> type:
+    """The config dataclass of a plugin: its ``Params`` plus a ``name`` field."""
+    params = cls.Params
+    return dataclasses.make_dataclass(
+        f"{params.__name__}_{name}_node",
+        [("name", str, dataclasses.field(default=name))],
+        bases=(params,),
+    )
+
+
+def register_configs() -> None:
+    """Store a config node for every registered plugin in Hydra's ConfigStore."""
+    store = ConfigStore.instance()
+    for group, registry in REGISTRIES.items():
+        for name in registry.names():
+            store.store(group=group, name=name, node=plugin_config_class(name, registry.get(name)))
+
+
+def _choices(value: str) -> list[str]:
+    """Option names in an override value: ``a``, ``a,b`` or ``choice(a,b)``."""
+    value = value.strip()
+    if value.startswith("choice(") and value.endswith(")"):
+        value = value[len("choice(") : -1]
+    if any(value.startswith(f"{fn}(") for fn in ("glob", "range", "interval", "sort")):
+        return []
+    return [v.strip().strip("'\"") for v in value.split(",") if v.strip()]
+
+
+def check_overrides(overrides: list[str]) -> str | None:
+    """An error message for the first unknown group option in ``overrides``, else None."""
+    for override in overrides:
+        if override.startswith("-") or "=" not in override:
+            continue
+        key, _, value = override.partition("=")
+        key = key.lstrip("+~")
+        if key not in (*REGISTRIES, *PRESET_GROUPS, "task"):
+            continue
+        known = known_names(key)
+        for choice in _choices(value):
+            if choice not in known and choice != "null":
+                return unknown_name_message(key, choice, known)
+    return None
+
+
+@hydra.main(version_base="1.3", config_path="pkg://parce_bench.conf", config_name="config")
+def _entry(cfg: DictConfig) -> object:
+    from parce_bench.tasks import run_task
+
+    return run_task(cfg)
+
+
+def main() -> None:
+    """Console entry point (``python -m parce_bench`` / ``parce-bench``)."""
+    error = check_overrides(sys.argv[1:])
+    if error is not None:
+        print(f"parce_bench: error: {error}", file=sys.stderr)
+        raise SystemExit(2)
+    register_configs()
+    _entry()

@@ -1,0 +1,233 @@
+"""Content-addressed artifact cache (datasets, trained models, fitted estimators).
+
+An artifact lives in ``<root>/<kind>/<key>/`` where ``key`` is a hash of exactly the config
+that determines it. It is built in a temporary folder and renamed into place, so a killed
+build never leaves a half-written artifact under a valid key. ``manifest.json`` records the
+config, package versions and a SHA-256 of every file; a truncated or altered file is detected
+on use, reported with a warning, and rebuilt. Nothing is unpickled: arrays are ``.npz`` loaded
+with ``allow_pickle=False`` and weights are state dicts loaded with ``weights_only=True``.
+
+The root is ``$PARCE_BENCH_CACHE`` or ``~/.cache/parce_bench``.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import hashlib
+import json
+import os
+import platform
+import shutil
+import tempfile
+import time
+import warnings
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+MANIFEST = "manifest.json"
+
+
+class CorruptArtifactError(RuntimeError):
+    """A cached or saved file is missing, truncated, altered or unreadable."""
+
+
+def cache_root() -> Path:
+    """The cache root: ``$PARCE_BENCH_CACHE`` or ``~/.cache/parce_bench``."""
+    env = os.environ.get("PARCE_BENCH_CACHE")
+    return Path(env).expanduser() if env else Path.home() / ".cache" / "parce_bench"
+
+
+def config_hash(config: Mapping[str, Any]) -> str:
+    """Stable 16-hex-digit hash of a JSON-serialisable config."""
+    canonical = json.dumps(config, sort_keys=True, default=_json_default)
+    return hashlib.sha256(canonical.encode()).hexdigest()[:16]
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, Path):
+        return str(value)
+    if isinstance(value, tuple | set):
+        return list(value)
+    raise TypeError(f"Config value {value!r} of type {type(value).__name__} is not hashable.")
+
+
+def file_sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for chunk in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+def package_versions() -> dict[str, str]:
+    out = {"python": platform.python_version()}
+    for name in ("parce_bench", "torch", "numpy", "pybullet", "scikit-learn", "pytorch-ood"):
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+# --- atomic single-file writes ------------------------------------------------------------
+@contextmanager
+def _atomic_path(path: Path) -> Iterator[Path]:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def atomic_write_text(path: str | Path, text: str) -> Path:
+    """Write ``text`` to ``path`` so that readers see the old or the new file, never half."""
+    with _atomic_path(Path(path)) as tmp:
+        tmp.write_text(text)
+    return Path(path)
+
+
+def atomic_write_json(path: str | Path, data: Any) -> Path:
+    return atomic_write_text(path, json.dumps(data, indent=2, default=_json_default) + "\n")
+
+
+def atomic_torch_save(obj: Any, path: str | Path) -> Path:
+    with _atomic_path(Path(path)) as tmp:
+        torch.save(obj, tmp)
+    return Path(path)
+
+
+def save_arrays(path: str | Path, **arrays: np.ndarray) -> Path:
+    """Save named numpy arrays (no object arrays, so loading never unpickles)."""
+    for name, array in arrays.items():
+        if np.asarray(array).dtype == object:
+            raise TypeError(f"Array '{name}' has dtype object, which would need pickle.")
+    with _atomic_path(Path(path)) as tmp, open(tmp, "wb") as handle:
+        np.savez(handle, **arrays)
+    return Path(path)
+
+
+def load_arrays(path: str | Path) -> dict[str, np.ndarray]:
+    try:
+        with np.load(Path(path), allow_pickle=False) as data:
+            return {name: data[name] for name in data.files}
+    except Exception as error:
+        raise CorruptArtifactError(f"Cannot read arrays from {path}: {error}") from error
+
+
+def load_state_dict(path: str | Path) -> dict[str, Any]:
+    """Load weights saved with ``torch.save(state_dict)``, never unpickling arbitrary objects."""
+    try:
+        return torch.load(Path(path), map_location="cpu", weights_only=True)
+    except Exception as error:
+        raise CorruptArtifactError(f"Cannot read weights from {path}: {error}") from error
+
+
+# --- the cache ----------------------------------------------------------------------------
+class ArtifactCache:
+    """Build-once, verify-on-use storage for artifacts keyed by their config.
+
+    >>> cache = ArtifactCache()                                  # doctest: +SKIP
+    >>> folder = cache.get_or_build("dataset", cfg, build_fn)   # doctest: +SKIP
+
+    ``build_fn(folder)`` writes the artifact's files into ``folder`` (a temporary directory);
+    the cache then writes the manifest and moves the folder into place.
+    """
+
+    def __init__(self, root: str | Path | None = None) -> None:
+        self.root = Path(root) if root is not None else cache_root()
+
+    def path(self, kind: str, config: Mapping[str, Any]) -> Path:
+        return self.root / kind / config_hash(config)
+
+    def verify(self, folder: Path) -> None:
+        """Raise :class:`CorruptArtifactError` unless ``folder`` matches its manifest."""
+        manifest_path = folder / MANIFEST
+        if not manifest_path.is_file():
+            raise CorruptArtifactError(f"{folder} has no manifest (a partial artifact).")
+        try:
+            manifest = json.loads(manifest_path.read_text())
+            files = manifest["files"]
+        except (ValueError, KeyError) as error:
+            raise CorruptArtifactError(f"{manifest_path} is unreadable: {error}") from error
+        for name, expected in files.items():
+            file = folder / name
+            if not file.is_file():
+                raise CorruptArtifactError(f"{file} is missing.")
+            if file.stat().st_size != expected["size"] or file_sha256(file) != expected["sha256"]:
+                raise CorruptArtifactError(f"{file} does not match its checksum (altered or cut).")
+
+    def manifest(self, folder: Path) -> dict[str, Any]:
+        return json.loads((folder / MANIFEST).read_text())
+
+    def get(self, kind: str, config: Mapping[str, Any]) -> Path | None:
+        """The verified artifact folder, or None when absent (corrupt ones are removed)."""
+        folder = self.path(kind, config)
+        if not folder.exists():
+            return None
+        try:
+            self.verify(folder)
+        except CorruptArtifactError as error:
+            warnings.warn(f"Rebuilding corrupt {kind} artifact: {error}", stacklevel=2)
+            shutil.rmtree(folder, ignore_errors=True)
+            return None
+        return folder
+
+    def get_or_build(
+        self,
+        kind: str,
+        config: Mapping[str, Any],
+        build: Callable[[Path], None],
+    ) -> Path:
+        """Return the artifact for ``config``, building it first if needed.
+
+        Concurrent callers (sweep jobs) wait on a lock so each artifact is built once.
+        """
+        folder = self.path(kind, config)
+        found = self.get(kind, config)
+        if found is not None:
+            return found
+        folder.parent.mkdir(parents=True, exist_ok=True)
+        with open(folder.parent / f".{folder.name}.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            found = self.get(kind, config)  # another process may have built it meanwhile
+            if found is not None:
+                return found
+            tmp = Path(tempfile.mkdtemp(dir=folder.parent, prefix=f".{folder.name}."))
+            try:
+                start = time.perf_counter()
+                build(tmp)
+                files = {
+                    str(p.relative_to(tmp)): {"size": p.stat().st_size, "sha256": file_sha256(p)}
+                    for p in sorted(tmp.rglob("*"))
+                    if p.is_file()
+                }
+                manifest = {
+                    "kind": kind,
+                    "key": folder.name,
+                    "config": dict(config),
+                    "versions": package_versions(),
+                    "created": time.strftime("%Y-%m-%dT%H:%M:%S"),
+                    "build_seconds": round(time.perf_counter() - start, 3),
+                    "files": files,
+                }
+                atomic_write_json(tmp / MANIFEST, manifest)
+                if folder.exists():  # a stale corrupt folder that get() could not remove
+                    shutil.rmtree(folder)
+                os.replace(tmp, folder)
+            finally:
+                if tmp.exists():
+                    shutil.rmtree(tmp, ignore_errors=True)
+        return folder

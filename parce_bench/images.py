@@ -1,0 +1,77 @@
+"""Validation and conversion of image batches handed to estimators and mappers.
+
+Public APIs take images as numpy arrays shaped ``(B, H, W, 3)``: ``uint8`` in [0, 255] (what the
+simulator's camera gives) or floating point in [0, 1]. Internally models see float32 torch
+tensors shaped ``(B, 3, H, W)`` in [0, 1]. Every user mistake gets an :class:`ImageInputError`
+that says what to fix, before anything reaches torch.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+
+class ImageInputError(ValueError):
+    """An image batch has the wrong shape, dtype, value range or contains NaN/inf."""
+
+
+def check_images(images: np.ndarray, expected_hw: tuple[int, int] | None = None) -> np.ndarray:
+    """Validate a batch of images and return it unchanged.
+
+    Args:
+        images: ``(B, H, W, 3)`` uint8 in [0, 255] or float in [0, 1].
+        expected_hw: the (height, width) the model was trained on, if known.
+
+    Raises:
+        ImageInputError: with a message naming the problem and the expected format.
+    """
+    if isinstance(images, torch.Tensor):
+        raise ImageInputError(
+            "Expected a numpy array shaped (B, H, W, 3), got a torch.Tensor; "
+            "pass tensor.permute(0, 2, 3, 1).cpu().numpy() instead."
+        )
+    if not isinstance(images, np.ndarray):
+        raise ImageInputError(f"Expected a numpy array shaped (B, H, W, 3), got {type(images)}.")
+    if images.ndim == 3 and images.shape[-1] == 3:
+        raise ImageInputError(
+            f"Expected a batch shaped (B, H, W, 3), got one image shaped {images.shape}; "
+            "use images[None] to make a batch of one."
+        )
+    if images.ndim != 4 or images.shape[-1] != 3:
+        raise ImageInputError(f"Expected images shaped (B, H, W, 3), got {images.shape}.")
+    if images.shape[0] == 0:
+        raise ImageInputError("Got an empty batch (B = 0).")
+    if expected_hw is not None and tuple(images.shape[1:3]) != tuple(expected_hw):
+        raise ImageInputError(
+            f"Expected images of height×width {expected_hw[0]}×{expected_hw[1]} (the size the "
+            f"models were trained on), got {images.shape[1]}×{images.shape[2]}."
+        )
+    if images.dtype == np.uint8:
+        return images
+    if not np.issubdtype(images.dtype, np.floating):
+        raise ImageInputError(f"Expected dtype uint8 (0..255) or float (0..1), got {images.dtype}.")
+    if not np.all(np.isfinite(images)):
+        raise ImageInputError("Images contain NaN or inf values.")
+    low, high = float(images.min()), float(images.max())
+    if low < 0.0 or high > 1.0:
+        raise ImageInputError(
+            f"Float images must lie in [0, 1], got values in [{low:.3g}, {high:.3g}]; "
+            "divide uint8 images by 255 or pass them as uint8."
+        )
+    return images
+
+
+def to_tensor(images: np.ndarray, expected_hw: tuple[int, int] | None = None) -> torch.Tensor:
+    """Validate ``images`` and convert them to a float32 ``(B, 3, H, W)`` tensor in [0, 1]."""
+    images = check_images(images, expected_hw)
+    tensor = torch.from_numpy(np.ascontiguousarray(images)).permute(0, 3, 1, 2)
+    if images.dtype == np.uint8:
+        return tensor.float().div_(255.0)
+    return tensor.float()
+
+
+def to_numpy_images(tensor: torch.Tensor) -> np.ndarray:
+    """Inverse of :func:`to_tensor`: ``(B, 3, H, W)`` in [0, 1] → uint8 ``(B, H, W, 3)``."""
+    array = tensor.detach().clamp(0, 1).mul(255).round().byte().permute(0, 2, 3, 1)
+    return array.cpu().numpy()

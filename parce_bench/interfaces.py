@@ -1,0 +1,302 @@
+"""The three plugin interfaces: overall estimators, regional mappers and planners.
+
+Conventions (stated once, tested in tests/test_interfaces.py):
+
+* Competency: **higher = more competent** (more familiar). Scores of a ``probabilistic``
+  plugin are probabilities in [0, 1].
+* Parameters live in a dataclass ``Params`` (every field has a default); ``__init__`` only
+  stores them, ``fit`` returns ``self``, learned state ends in ``_``, and using a plugin that
+  ``requires_fit`` before :meth:`fit` raises :class:`NotFittedError` — scikit-learn style.
+* Images are numpy arrays ``(B, H, W, 3)``, uint8 or float in [0, 1] (see
+  :mod:`parce_bench.images`). The classifier returns logits; whoever needs probabilities
+  applies the softmax.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, ClassVar, Self
+
+import numpy as np
+import torch
+
+from parce_bench.images import to_tensor
+
+if TYPE_CHECKING:
+    from parce_bench.camera import CameraModel
+    from parce_bench.data import ImageSet
+
+
+class NotFittedError(RuntimeError):
+    """A plugin that needs :meth:`fit` was used before it."""
+
+
+@dataclass
+class NoParams:
+    """Parameters of a plugin that has none."""
+
+
+@dataclass
+class PerceptionModels:
+    """The trained networks estimators and mappers are built on.
+
+    Attributes:
+        classifier: ``forward(x) -> logits``; ``features(x) -> (B, D)`` penultimate features;
+            ``feature_maps(x) -> list[(B, C_i, H_i, W_i)]`` intermediate conv maps.
+        autoencoder: ``forward(x) -> reconstruction`` in [0, 1] (sigmoid output).
+        inpainter: the autoencoder fine-tuned to fill a masked segment.
+        class_names: the in-distribution class names, index = label.
+        image_size: (height, width) the models were trained on.
+    """
+
+    classifier: torch.nn.Module
+    autoencoder: torch.nn.Module | None = None
+    inpainter: torch.nn.Module | None = None
+    class_names: list[str] = field(default_factory=list)
+    image_size: tuple[int, int] | None = None
+
+    def eval(self) -> Self:
+        for net in (self.classifier, self.autoencoder, self.inpainter):
+            if net is not None:
+                net.eval()
+        return self
+
+
+class Plugin(ABC):  # noqa: B024 - abstract through its subclasses
+    """Parameter handling, fitted-state checks and save/load shared by all plugin kinds."""
+
+    Params: ClassVar[type] = NoParams
+    #: Whether :meth:`fit` must run before use.
+    requires_fit: ClassVar[bool] = True
+
+    def __init__(self, params: Any | None = None, **overrides: Any) -> None:
+        if params is None:
+            params = self.Params()
+        elif isinstance(params, dict):
+            params = self.Params(**params)
+        known = {f.name for f in dataclasses.fields(self.Params)}
+        unknown = set(overrides) - known
+        if unknown:
+            raise TypeError(
+                f"{type(self).__name__} has no parameter(s) {sorted(unknown)}; "
+                f"its parameters are {sorted(known)}."
+            )
+        self.params = dataclasses.replace(params, **overrides)
+
+    def get_params(self) -> dict[str, Any]:
+        """The plugin's parameters as a plain dict."""
+        return dataclasses.asdict(self.params)
+
+    def __repr__(self) -> str:
+        args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
+        return f"{type(self).__name__}({args})"
+
+    # --- fitted state -------------------------------------------------------------------
+    @property
+    def is_fitted(self) -> bool:
+        return (not self.requires_fit) or getattr(self, "fitted_", False)
+
+    def _check_fitted(self) -> None:
+        if not self.is_fitted:
+            raise NotFittedError(
+                f"This {type(self).__name__} is not fitted yet; call .fit(models, train, "
+                "holdout) first (or load a fitted one with .load(path, models))."
+            )
+
+    def get_state(self) -> dict[str, Any]:
+        """Learned state to save: every attribute ending in ``_`` except ``models_``.
+
+        Supported values: tensors, numpy arrays, numbers, strings and lists/dicts of them.
+        Plugins holding other things (e.g. extra networks) override this and
+        :meth:`set_state`.
+        """
+        return {
+            key: value
+            for key, value in vars(self).items()
+            if key.endswith("_") and not key.startswith("_") and key != "models_"
+        }
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Restore what :meth:`get_state` returned."""
+        for key, value in state.items():
+            setattr(self, key, value)
+
+    def save(self, path: str | Path) -> Path:
+        """Save parameters and learned state (no pickle: loadable with ``weights_only``)."""
+        self._check_fitted()
+        path = Path(path)
+        payload = {
+            "class": f"{type(self).__module__}:{type(self).__qualname__}",
+            "params": self.get_params(),
+            "state": _encode(self.get_state()),
+        }
+        from parce_bench.cache import atomic_torch_save
+
+        atomic_torch_save(payload, path)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path, models: PerceptionModels | None = None) -> Self:
+        """Load a plugin saved by :meth:`save`; ``models`` are the networks it was fitted on."""
+        from parce_bench.cache import CorruptArtifactError
+
+        try:
+            payload = torch.load(Path(path), map_location="cpu", weights_only=True)
+        except Exception as error:
+            raise CorruptArtifactError(f"Cannot read saved plugin {path}: {error}") from error
+        saved_class = payload.get("class", "")
+        expected = f"{cls.__module__}:{cls.__qualname__}"
+        if saved_class != expected:
+            raise TypeError(f"{path} holds a {saved_class}, not a {expected}.")
+        plugin = cls(**payload["params"])
+        plugin.models_ = models
+        plugin.set_state(_decode(payload["state"]))
+        return plugin
+
+
+def _encode(value: Any) -> Any:
+    """numpy → tagged tensors so that ``torch.load(weights_only=True)`` can read them back."""
+    if isinstance(value, np.ndarray):
+        return {"__ndarray__": torch.from_numpy(np.ascontiguousarray(value))}
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, dict):
+        return {k: _encode(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_encode(v) for v in value]
+    if isinstance(value, torch.Tensor | int | float | bool | str) or value is None:
+        return value
+    raise TypeError(
+        f"Cannot save a value of type {type(value).__name__}; override get_state/set_state."
+    )
+
+
+def _decode(value: Any) -> Any:
+    if isinstance(value, dict):
+        if set(value) == {"__ndarray__"}:
+            return value["__ndarray__"].numpy()
+        return {k: _decode(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_decode(v) for v in value]
+    return value
+
+
+class _ImagePlugin(Plugin):
+    """Shared by estimators and mappers: fitting on models + data, validated image input."""
+
+    #: Scores are probabilities in [0, 1].
+    probabilistic: ClassVar[bool] = False
+
+    def fit(self, models: PerceptionModels, train: ImageSet, holdout: ImageSet) -> Self:
+        """Fit on the training and held-out ID splits; returns ``self``."""
+        self.models_ = models
+        self._fit(models, train, holdout)
+        self.fitted_ = True
+        return self
+
+    def _fit(self, models: PerceptionModels, train: ImageSet, holdout: ImageSet) -> None:
+        """Learn state from data (override; default: nothing to learn)."""
+
+    def _input(self, images: np.ndarray) -> torch.Tensor:
+        self._check_fitted()
+        models = getattr(self, "models_", None)
+        expected = models.image_size if models is not None else None
+        return to_tensor(images, expected)
+
+
+class OverallEstimator(_ImagePlugin):
+    """Image → one competency score. Higher = more competent."""
+
+    def score(self, images: np.ndarray) -> np.ndarray:
+        """Competency of each image: float64 array ``(B,)``."""
+        x = self._input(images)
+        with torch.no_grad():
+            scores = self._score(x)
+        scores = np.asarray(torch.as_tensor(scores).detach().cpu(), dtype=np.float64)
+        if scores.shape != (x.shape[0],):
+            raise RuntimeError(
+                f"{type(self).__name__}._score returned shape {scores.shape}, "
+                f"expected ({x.shape[0]},)."
+            )
+        return scores
+
+    @abstractmethod
+    def _score(self, x: torch.Tensor) -> torch.Tensor | np.ndarray:
+        """Scores for a validated float32 batch ``(B, 3, H, W)`` in [0, 1]."""
+
+
+class RegionalMapper(_ImagePlugin):
+    """Image → per-pixel competency map. Higher = more familiar."""
+
+    def map(self, images: np.ndarray) -> np.ndarray:
+        """Competency of each pixel: float64 array ``(B, H, W)``."""
+        x = self._input(images)
+        with torch.no_grad():
+            maps = self._map(x)
+        maps = np.asarray(torch.as_tensor(maps).detach().cpu(), dtype=np.float64)
+        expected = (x.shape[0], x.shape[2], x.shape[3])
+        if maps.shape != expected:
+            raise RuntimeError(
+                f"{type(self).__name__}._map returned shape {maps.shape}, expected {expected}."
+            )
+        return maps
+
+    @abstractmethod
+    def _map(self, x: torch.Tensor) -> torch.Tensor | np.ndarray:
+        """Maps for a validated float32 batch ``(B, 3, H, W)`` in [0, 1]."""
+
+
+@dataclass
+class Plan:
+    """What a planner hands the tracker for the next ``cmd_time`` seconds.
+
+    Attributes:
+        states: reference states ``(K + 1, 5)`` of [x, y, θ, v, ω], starting at the current state.
+        commands: open-loop commands ``(K, 2)`` of [v, ω] that produce ``states``.
+        safe_response: True when this is the safe manoeuvre (back up, turn) rather than a path.
+        info: diagnostics for plots and logs (sampled paths, kept mask, competency, ...).
+    """
+
+    states: np.ndarray
+    commands: np.ndarray
+    safe_response: bool = False
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+class Planner(Plugin):
+    """Observation, state and goal → :class:`Plan`.
+
+    A planner is given an overall estimator and a regional mapper (either may be ``None``)
+    and the thresholds that say when their scores are too low.
+    """
+
+    requires_fit: ClassVar[bool] = False
+    #: Whether the planner consults an overall estimator / a regional mapper.
+    uses_overall: ClassVar[bool] = False
+    uses_regional: ClassVar[bool] = False
+
+    def setup(
+        self,
+        *,
+        camera: CameraModel,
+        estimator: OverallEstimator | None = None,
+        mapper: RegionalMapper | None = None,
+        overall_threshold: float | None = None,
+        regional_threshold: float | None = None,
+        **context: Any,
+    ) -> Self:
+        """Attach the perception side; returns ``self``."""
+        self.camera_ = camera
+        self.estimator_ = estimator
+        self.mapper_ = mapper
+        self.overall_threshold_ = overall_threshold
+        self.regional_threshold_ = regional_threshold
+        self.context_ = context
+        return self
+
+    @abstractmethod
+    def plan(self, observation: dict[str, Any], state: np.ndarray, goal: np.ndarray) -> Plan:
+        """Plan from the current camera ``observation``, vehicle ``state`` and ``goal`` (x, y)."""

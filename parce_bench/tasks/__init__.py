@@ -1,0 +1,100 @@
+"""Tasks of ``python -m parce_bench task=<name>``: one module each, ``run(cfg, ctx)``.
+
+``pipeline`` (the default) chains data → train → evaluate → navigate → report.
+"""
+
+from __future__ import annotations
+
+import importlib
+import logging
+import random
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from omegaconf import DictConfig
+
+from parce_bench.cache import ArtifactCache, CorruptArtifactError
+from parce_bench.config import ConfigError, ProfileConfig, to_dataclass
+from parce_bench.images import ImageInputError
+from parce_bench.interfaces import NotFittedError
+from parce_bench.registry import UnknownNameError
+
+log = logging.getLogger("parce_bench")
+
+TASKS: dict[str, str] = {
+    "list": "parce_bench.tasks.listing",
+    "data": "parce_bench.tasks.data",
+    "train": "parce_bench.tasks.train",
+    "evaluate": "parce_bench.tasks.evaluate",
+    "navigate": "parce_bench.tasks.navigate",
+    "report": "parce_bench.tasks.report",
+    "pipeline": "parce_bench.tasks.pipeline",
+}
+
+#: Errors caused by the user's input: reported as one clear line, not a traceback.
+USER_ERRORS = (
+    ConfigError,
+    UnknownNameError,
+    ImageInputError,
+    NotFittedError,
+    CorruptArtifactError,
+    FileNotFoundError,
+)
+
+
+class NotBuiltError(RuntimeError):
+    """A task whose implementation has not landed yet."""
+
+
+@dataclass
+class RunContext:
+    """What every task gets besides the config."""
+
+    output_dir: Path
+    profile: ProfileConfig
+    cache: ArtifactCache
+
+
+def output_dir() -> Path:
+    """The Hydra run (or sweep job) folder; the working directory outside Hydra."""
+    from hydra.core.hydra_config import HydraConfig
+
+    if HydraConfig.initialized():
+        return Path(HydraConfig.get().runtime.output_dir)
+    return Path.cwd()
+
+
+def seed_everything(seed: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+
+
+def make_context(cfg: DictConfig) -> RunContext:
+    profile = to_dataclass(cfg.profile, ProfileConfig, "profile")
+    threads = cfg.get("torch_threads")
+    if threads is not None:
+        if int(threads) < 1:
+            raise ConfigError(f"torch_threads must be ≥ 1, got {threads}.")
+        torch.set_num_threads(int(threads))
+    seed_everything(int(cfg.seed))
+    return RunContext(output_dir=output_dir(), profile=profile, cache=ArtifactCache())
+
+
+def run_task(cfg: DictConfig) -> object:
+    """Run ``cfg.task``; user mistakes end the run with one clear message and exit code 2."""
+    name = str(cfg.task)
+    try:
+        if name not in TASKS:
+            from parce_bench.registry import unknown_name_message
+
+            raise UnknownNameError(unknown_name_message("task", name, sorted(TASKS)))
+        ctx = make_context(cfg)
+        module = importlib.import_module(TASKS[name])
+        return module.run(cfg, ctx)
+    except (*USER_ERRORS, NotBuiltError) as error:
+        print(f"parce_bench: error: {error}", file=sys.stderr)
+        raise SystemExit(2) from error

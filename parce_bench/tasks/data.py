@@ -1,0 +1,11 @@
+"""``task=data`` — not built yet (issue #3)."""
+
+from __future__ import annotations
+
+from omegaconf import DictConfig
+
+from parce_bench.tasks import NotBuiltError
+
+
+def run(cfg: DictConfig, ctx: object) -> None:
+    raise NotBuiltError("task=data is not built yet (tracked in issue #3).")

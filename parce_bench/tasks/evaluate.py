@@ -1,0 +1,11 @@
+"""``task=evaluate`` — not built yet (issue #4)."""
+
+from __future__ import annotations
+
+from omegaconf import DictConfig
+
+from parce_bench.tasks import NotBuiltError
+
+
+def run(cfg: DictConfig, ctx: object) -> None:
+    raise NotBuiltError("task=evaluate is not built yet (tracked in issue #4).")

@@ -1,0 +1,11 @@
+"""``task=navigate`` — not built yet (issue #5)."""
+
+from __future__ import annotations
+
+from omegaconf import DictConfig
+
+from parce_bench.tasks import NotBuiltError
+
+
+def run(cfg: DictConfig, ctx: object) -> None:
+    raise NotBuiltError("task=navigate is not built yet (tracked in issue #5).")

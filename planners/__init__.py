@@ -1,0 +1,1 @@
+"""Planners: vehicle dynamics, sampler, costs, projection, LQR and the six planners."""

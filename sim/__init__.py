@@ -1,0 +1,1 @@
+"""The PyBullet lunar simulator: terrain, assets, rover, camera, scenarios, env, datasets."""

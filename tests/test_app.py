@@ -1,0 +1,84 @@
+"""The Hydra app: composition from plugin dataclasses, task=list, unknown names, bad values."""
+
+import subprocess
+import sys
+
+import pytest
+from hydra import compose, initialize_config_module
+from omegaconf import OmegaConf
+
+from parce_bench.app import check_overrides, register_configs
+from parce_bench.config import ConfigError, ProfileConfig, to_dataclass
+from parce_bench.registry import REGISTRIES
+
+
+def _run(*args, cwd):
+    return subprocess.run(
+        [sys.executable, "-m", "parce_bench", *args],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+
+
+def test_task_list_prints_every_registered_name(tmp_path):
+    result = _run("task=list", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    lines = set(result.stdout.splitlines())
+    for kind, registry in REGISTRIES.items():
+        for name in registry.names():
+            assert f"{kind} {name}" in lines
+    assert {"profile quick", "profile default", "task pipeline"} <= lines
+
+
+def test_unknown_name_fails_with_known_names(tmp_path):
+    result = _run("task=list", "estimator=nonee", cwd=tmp_path)
+    assert result.returncode == 2
+    assert "Unknown estimator 'nonee'" in result.stderr
+    assert "Did you mean 'none'" in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_unknown_name_in_a_sweep_fails_before_any_job(tmp_path):
+    result = _run("-m", "task=list", "estimator=none,bogus", cwd=tmp_path)
+    assert result.returncode == 2 and "Unknown estimator 'bogus'" in result.stderr
+    assert not (tmp_path / "multirun").exists()
+
+
+def test_unknown_task_and_profile():
+    assert "Unknown task 'lst'" in check_overrides(["task=lst"])
+    assert "Did you mean 'quick'" in check_overrides(["profile=quik"])
+    assert check_overrides(["task=list", "estimator=none", "hydra.verbose=true"]) is None
+
+
+def test_plugin_nodes_come_from_parameter_dataclasses():
+    register_configs()
+    with initialize_config_module(config_module="parce_bench.conf", version_base="1.3"):
+        cfg = compose("config", overrides=["estimator=none", "estimator.value=0.25"])
+        assert cfg.estimator.name == "none" and cfg.estimator.value == 0.25
+        with pytest.raises(Exception, match="value"):
+            compose("config", overrides=["estimator.value=notanumber"])
+        with pytest.raises(Exception, match="nokey"):
+            compose("config", overrides=["estimator.nokey=1"])
+
+
+def test_profiles_validate():
+    register_configs()
+    with initialize_config_module(config_module="parce_bench.conf", version_base="1.3"):
+        for name in ("quick", "default", "paper"):
+            cfg = compose("config", overrides=[f"profile={name}"])
+            profile = to_dataclass(cfg.profile, ProfileConfig, "profile")
+            assert profile.name == name
+    with pytest.raises(ConfigError, match="too small"):
+        to_dataclass({"image_height": 8}, ProfileConfig, "profile")
+    with pytest.raises(ConfigError, match="Unknown key"):
+        to_dataclass(OmegaConf.create({"epoch": 3}), ProfileConfig, "profile")
+    with pytest.raises(ConfigError, match="Bad value"):
+        to_dataclass({"epochs": "many"}, ProfileConfig, "profile")
+
+
+def test_bad_config_value_is_one_clear_line(tmp_path):
+    result = _run("task=list", "torch_threads=0", cwd=tmp_path)
+    assert result.returncode == 2 and "torch_threads must be" in result.stderr
+    assert "Traceback" not in result.stderr

@@ -1,0 +1,97 @@
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from parce_bench.cache import (
+    ArtifactCache,
+    CorruptArtifactError,
+    config_hash,
+    load_arrays,
+    load_state_dict,
+    save_arrays,
+)
+
+
+def _builder(calls):
+    def build(folder):
+        calls.append(folder)
+        save_arrays(folder / "data.npz", x=np.arange(10))
+        torch.save({"w": torch.ones(3)}, folder / "weights.pt")
+
+    return build
+
+
+def test_builds_once_and_reuses(tmp_path):
+    cache, calls = ArtifactCache(tmp_path), []
+    first = cache.get_or_build("thing", {"a": 1}, _builder(calls))
+    second = cache.get_or_build("thing", {"a": 1}, _builder(calls))
+    assert first == second and len(calls) == 1
+    manifest = json.loads((first / "manifest.json").read_text())
+    assert manifest["config"] == {"a": 1}
+    assert set(manifest["files"]) == {"data.npz", "weights.pt"}
+    assert "torch" in manifest["versions"]
+    np.testing.assert_array_equal(load_arrays(first / "data.npz")["x"], np.arange(10))
+    assert torch.equal(load_state_dict(first / "weights.pt")["w"], torch.ones(3))
+
+
+def test_key_depends_on_config_only():
+    assert config_hash({"a": 1, "b": [1, 2]}) == config_hash({"b": [1, 2], "a": 1})
+    assert config_hash({"a": 1}) != config_hash({"a": 2})
+
+
+def test_truncated_file_is_detected_and_rebuilt(tmp_path):
+    cache, calls = ArtifactCache(tmp_path), []
+    folder = cache.get_or_build("thing", {"a": 1}, _builder(calls))
+    data = (folder / "data.npz").read_bytes()
+    (folder / "data.npz").write_bytes(data[: len(data) // 2])
+    with pytest.raises(CorruptArtifactError, match="checksum"):
+        cache.verify(folder)
+    with pytest.warns(UserWarning, match="Rebuilding corrupt"):
+        rebuilt = cache.get_or_build("thing", {"a": 1}, _builder(calls))
+    assert len(calls) == 2
+    cache.verify(rebuilt)
+
+
+def test_partial_artifact_without_manifest_is_rebuilt(tmp_path):
+    cache, calls = ArtifactCache(tmp_path), []
+    partial = cache.path("thing", {"a": 1})
+    partial.mkdir(parents=True)
+    (partial / "data.npz").write_bytes(b"half")
+    with pytest.warns(UserWarning, match="no manifest"):
+        cache.get_or_build("thing", {"a": 1}, _builder(calls))
+    assert len(calls) == 1
+
+
+def test_failed_build_leaves_nothing(tmp_path):
+    cache = ArtifactCache(tmp_path)
+
+    def broken(folder):
+        (folder / "x.txt").write_text("half")
+        raise RuntimeError("boom")
+
+    with pytest.raises(RuntimeError, match="boom"):
+        cache.get_or_build("thing", {"a": 1}, broken)
+    assert cache.get("thing", {"a": 1}) is None
+    assert [p.name for p in (tmp_path / "thing").iterdir() if not p.name.endswith(".lock")] == []
+
+
+def test_cache_root_from_environment(tmp_path, monkeypatch):
+    monkeypatch.setenv("PARCE_BENCH_CACHE", str(tmp_path / "c"))
+    assert ArtifactCache().root == tmp_path / "c"
+
+
+def test_no_pickle_in_arrays(tmp_path):
+    with pytest.raises(TypeError, match="pickle"):
+        save_arrays(tmp_path / "x.npz", bad=np.array([{"a": 1}], dtype=object))
+
+
+class Evil:
+    """Any class: unpickling it would run arbitrary code paths."""
+
+
+def test_pickled_weights_are_refused(tmp_path):
+    torch.save({"obj": Evil()}, tmp_path / "evil.pt")
+    with pytest.raises(CorruptArtifactError):
+        load_state_dict(tmp_path / "evil.pt")
