@@ -1,9 +1,18 @@
 """Shared fixtures: small real data and models, built once per test session."""
 
+import os
+import tempfile
+
 import numpy as np
 import pytest
 
 from parce_bench.data import ImageSet
+
+# Tests build their own artifacts (datasets, models) in a fresh cache, so they exercise the
+# real build paths; set PARCE_BENCH_TEST_CACHE to a folder to reuse one while developing.
+os.environ["PARCE_BENCH_CACHE"] = os.environ.get("PARCE_BENCH_TEST_CACHE") or tempfile.mkdtemp(
+    prefix="parce_bench_test_cache_"
+)
 
 
 @pytest.fixture(scope="session")
