@@ -8,7 +8,7 @@ defaults:
   - planner: null
   - scenario: null
   - profile: default
-  - override hydra/launcher: joblib
+  - override hydra/launcher: parce_joblib
   - _self_
 
 # list | data | train | evaluate | navigate | report | pipeline
@@ -24,6 +24,11 @@ sweep_dir: null
 hydra:
   job:
     chdir: false
-  launcher:
-    # one job per core
-    n_jobs: -1
+    config:
+      override_dirname:
+        exclude_keys: [hydra.sweep.dir]
+  sweep:
+    # One folder per combination, named by its overrides, so rerunning a killed sweep with the
+    # same hydra.sweep.dir finds and skips the jobs that completed.
+    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.override_dirname}

@@ -82,3 +82,26 @@ def test_bad_config_value_is_one_clear_line(tmp_path):
     result = _run("task=list", "torch_threads=0", cwd=tmp_path)
     assert result.returncode == 2 and "torch_threads must be" in result.stderr
     assert "Traceback" not in result.stderr
+
+
+def test_joblib_sweep_runs_every_job(tmp_path):
+    result = _run(
+        "-m", "task=list", "estimator.value=0.5,1.0", "hydra.sweep.dir=sweep", cwd=tmp_path
+    )
+    assert result.returncode == 0, result.stderr
+    jobs = sorted(p.name for p in (tmp_path / "sweep").iterdir() if p.is_dir())
+    assert jobs == ["estimator.value=0.5,task=list", "estimator.value=1.0,task=list"]
+
+
+def test_cluster_launcher_presets_compose(tmp_path):
+    slurm = _run("hydra/launcher=parce_slurm", "--cfg", "hydra", cwd=tmp_path)
+    assert slurm.returncode == 0, slurm.stderr
+    assert "submitit_slurm" in slurm.stdout or "SlurmLauncher" in slurm.stdout
+    assert "cpus_per_task: 2" in slurm.stdout
+
+
+def test_report_on_a_folder_without_results(tmp_path):
+    result = _run("task=report", f"sweep_dir={tmp_path}", cwd=tmp_path)
+    assert result.returncode == 2 and "No results.json" in result.stderr
+    result = _run("task=report", cwd=tmp_path)
+    assert result.returncode == 2 and "needs sweep_dir" in result.stderr

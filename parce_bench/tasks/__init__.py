@@ -14,13 +14,14 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from parce_bench.cache import ArtifactCache, CorruptArtifactError
 from parce_bench.config import ConfigError, ProfileConfig, to_dataclass
 from parce_bench.images import ImageInputError
 from parce_bench.interfaces import NotFittedError
 from parce_bench.registry import UnknownNameError
+from parce_bench.results import read_results, update_results
 
 log = logging.getLogger("parce_bench")
 
@@ -84,6 +85,18 @@ def make_context(cfg: DictConfig) -> RunContext:
     return RunContext(output_dir=output_dir(), profile=profile, cache=ArtifactCache())
 
 
+#: Tasks whose run folder ends with a complete results.json (so a rerun can skip them).
+RESULT_TASKS = ("evaluate", "navigate", "pipeline")
+
+
+def finished_before(cfg: DictConfig, folder: Path) -> bool:
+    """Whether ``folder`` holds a complete result of exactly this config (a resumed sweep)."""
+    results = read_results(folder)
+    return results.get("status") == "complete" and results.get("config") == (
+        OmegaConf.to_container(cfg, resolve=True)
+    )
+
+
 def run_task(cfg: DictConfig) -> object:
     """Run ``cfg.task``; user mistakes end the run with one clear message and exit code 2."""
     name = str(cfg.task)
@@ -93,8 +106,17 @@ def run_task(cfg: DictConfig) -> object:
 
             raise UnknownNameError(unknown_name_message("task", name, sorted(TASKS)))
         ctx = make_context(cfg)
+        if name in RESULT_TASKS and finished_before(cfg, ctx.output_dir):
+            log.info("Skipping: %s already holds a complete result of this config.", ctx.output_dir)
+            return read_results(ctx.output_dir)
         module = importlib.import_module(TASKS[name])
-        return module.run(cfg, ctx)
+        if name in RESULT_TASKS:
+            # a rerun into the same folder starts over unless the earlier run completed
+            update_results(ctx.output_dir, {"status": "running"}, cfg)
+        outcome = module.run(cfg, ctx)
+        if name in RESULT_TASKS:
+            update_results(ctx.output_dir, {"status": "complete"}, cfg)
+        return outcome
     except (*USER_ERRORS, NotBuiltError) as error:
         print(f"parce_bench: error: {error}", file=sys.stderr)
         raise SystemExit(2) from error

@@ -1,11 +1,43 @@
-"""``task=pipeline`` — not built yet (issue #6)."""
+"""``task=pipeline`` (the default): data → train → evaluate → navigate, then the tables.
+
+Each stage is the task of the same name, run in this process so that artifacts built by one
+stage are reused (through the cache) by the next. One log line per stage gives its time. The
+final tables are built from this run's results.json with the same code as ``task=report``,
+so a single run and a sweep print the same layout.
+"""
 
 from __future__ import annotations
 
+import importlib
+import logging
+import time
+
 from omegaconf import DictConfig
 
-from parce_bench.tasks import NotBuiltError
+from parce_bench.comparison import comparison_tables
+from parce_bench.results import read_results, update_results
+from parce_bench.tasks import TASKS, RunContext
+
+log = logging.getLogger("parce_bench")
+
+STAGES = ("data", "train", "evaluate", "navigate")
 
 
-def run(cfg: DictConfig, ctx: object) -> None:
-    raise NotBuiltError("task=pipeline is not built yet (tracked in issue #6).")
+def run(cfg: DictConfig, ctx: RunContext) -> dict[str, float]:
+    stage_seconds: dict[str, float] = {}
+    for stage in STAGES:
+        start = time.perf_counter()
+        importlib.import_module(TASKS[stage]).run(cfg, ctx)
+        stage_seconds[stage] = round(time.perf_counter() - start, 2)
+        log.info("stage %-8s done in %7.1f s", stage, stage_seconds[stage])
+    update_results(ctx.output_dir, {"stage_seconds": stage_seconds}, cfg)
+
+    tables = comparison_tables([read_results(ctx.output_dir)])
+    text = "\n".join(table.to_markdown() for table in tables.values())
+    for stem, table in tables.items():
+        table.write(ctx.output_dir / "tables", stem)
+    (ctx.output_dir / "tables.md").write_text(text)
+    print(text)
+    total = sum(stage_seconds.values())
+    print(f"Pipeline finished in {total:.1f} s; results in {ctx.output_dir}")
+    return stage_seconds

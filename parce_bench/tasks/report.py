@@ -1,11 +1,34 @@
-"""``task=report`` — not built yet (issue #6)."""
+"""``task=report sweep_dir=<multirun folder>``: comparison tables across a sweep's jobs."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from omegaconf import DictConfig
 
-from parce_bench.tasks import NotBuiltError
+from parce_bench.comparison import collect_runs, comparison_tables
+from parce_bench.config import ConfigError
+from parce_bench.tasks import RunContext
 
 
-def run(cfg: DictConfig, ctx: object) -> None:
-    raise NotBuiltError("task=report is not built yet (tracked in issue #6).")
+def run(cfg: DictConfig, ctx: RunContext) -> dict[str, str]:
+    if not cfg.get("sweep_dir"):
+        raise ConfigError(
+            "task=report needs sweep_dir=<multirun folder>, e.g. "
+            "`python -m parce_bench task=report sweep_dir=multirun/2026-12-12/10-00-00`."
+        )
+    sweep_dir = Path(str(cfg.sweep_dir)).expanduser()
+    runs = collect_runs(sweep_dir)
+    tables = comparison_tables(runs)
+    if not tables:
+        raise ConfigError(f"The {len(runs)} results under {sweep_dir} have no tables to compare.")
+    folder = sweep_dir / "report"
+    markdown = []
+    for stem, table in tables.items():
+        table.write(folder, stem)
+        markdown.append(table.to_markdown())
+    text = "\n".join(markdown)
+    (folder / "tables.md").write_text(text)
+    print(text)
+    print(f"Comparison of {len(runs)} runs written to {folder}")
+    return {stem: table.to_markdown() for stem, table in tables.items()}

@@ -1,0 +1,194 @@
+"""Comparison tables from a multirun folder: one row per estimator, per mapper, per planner.
+
+Each sweep job leaves a ``results.json`` (DESIGN §6) in its folder. :func:`collect_runs` finds
+them, and :func:`comparison_tables` lays them out like the paper's tables: overall estimators
+(KS / AUROC / FPR@95TPR for the three pairs, plus time), regional mappers (two pixel pairs), and
+navigation (success, timeout, collision, time, path length) per estimator × mapper × planner.
+Jobs that differ only in seed are averaged (navigation weighted by trials).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from parce_bench.registry import REGISTRIES, UnknownNameError
+from parce_bench.reports import Table
+from parce_bench.results import RESULTS_FILE
+
+OVERALL_PAIRS = ("correct_vs_misclassified", "correct_vs_ood", "misclassified_vs_ood")
+REGIONAL_PAIRS = ("id_vs_unfamiliar", "familiar_vs_unfamiliar")
+PAIR_TITLES = {
+    "correct_vs_misclassified": "C–M",
+    "correct_vs_ood": "C–O",
+    "misclassified_vs_ood": "M–O",
+    "id_vs_unfamiliar": "ID–Unfam",
+    "familiar_vs_unfamiliar": "Fam–Unfam",
+}
+NAV_KEYS = ("success_rate", "timeout_rate", "collision_rate", "navigation_time", "path_length")
+NAV_BEST = {
+    "success_rate": "max",
+    "timeout_rate": "min",
+    "collision_rate": "min",
+    "navigation_time": "min",
+    "path_length": "min",
+}
+
+
+class NoResultsError(FileNotFoundError):
+    """A folder holds no results.json to report on."""
+
+
+def collect_runs(sweep_dir: str | Path) -> list[dict[str, Any]]:
+    """Every ``results.json`` under ``sweep_dir`` (recursively), with its folder."""
+    sweep_dir = Path(sweep_dir)
+    if not sweep_dir.is_dir():
+        raise NoResultsError(f"sweep_dir {sweep_dir} does not exist.")
+    runs = []
+    for path in sorted(sweep_dir.rglob(RESULTS_FILE)):
+        try:
+            data = json.loads(path.read_text())
+        except ValueError as error:
+            raise NoResultsError(f"{path} is not valid JSON ({error}); rerun that job.") from error
+        data["_folder"] = str(path.parent)
+        runs.append(data)
+    if not runs:
+        raise NoResultsError(
+            f"No {RESULTS_FILE} under {sweep_dir}: nothing to report. Run a sweep first, e.g. "
+            "`python -m parce_bench -m estimator=parce,softmax planner=baseline,trajectory_both`."
+        )
+    return runs
+
+
+def plugin_label(kind: str, node: dict[str, Any] | None) -> str:
+    """``name`` plus the parameters that differ from the plugin's defaults, e.g. ``knn(k=10)``."""
+    if not node:
+        return "none"
+    name = str(node.get("name", "?"))
+    try:
+        defaults = dataclasses.asdict(REGISTRIES[kind].get(name).Params())
+    except UnknownNameError:
+        defaults = {}
+    changed = [f"{k}={v}" for k, v in sorted(node.items()) if k != "name" and defaults.get(k) != v]
+    return f"{name}({', '.join(changed)})" if changed else name
+
+
+def _mean(values: list[float]) -> float | None:
+    values = [v for v in values if v is not None]
+    return float(np.mean(values)) if values else None
+
+
+def _metric_table(
+    runs: list[dict[str, Any]], section: str, kind: str, pairs: tuple[str, ...], title: str
+) -> Table | None:
+    grouped: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    for run in runs:
+        if section in run:
+            label = plugin_label(kind, run.get("config", {}).get(kind))
+            grouped[label].append(run[section])
+    if not grouped:
+        return None
+    columns = [kind.capitalize(), "Time (s)"]
+    best = {"Time (s)": "min"}
+    for pair in pairs:
+        for metric, direction in (("KS", "max"), ("AUROC", "max"), ("FPR", "min")):
+            column = f"{PAIR_TITLES[pair]} {metric}"
+            columns.append(column)
+            best[column] = direction
+    rows = []
+    for label, sections in sorted(grouped.items()):
+        row: list[Any] = [label, _mean([s.get("seconds_per_image") for s in sections])]
+        for pair in pairs:
+            for key in ("ks", "auroc", "fpr95"):
+                row.append(_mean([s.get(pair, {}).get(key) for s in sections]))
+        rows.append(row)
+    return Table(title=title, columns=columns, rows=rows, best=best)
+
+
+def _weighted(entries: list[dict[str, Any]], key: str) -> float | None:
+    pairs = [(e.get(key), e.get("trials", 1)) for e in entries if e.get(key) is not None]
+    if not pairs:
+        return None
+    weights = np.array([w for _, w in pairs], dtype=float)
+    return float(np.average([v for v, _ in pairs], weights=weights))
+
+
+def _navigation_table(runs: list[dict[str, Any]], scenario: str | None) -> Table | None:
+    grouped: dict[tuple[str, str, str], list[dict[str, Any]]] = defaultdict(list)
+    for run in runs:
+        config = run.get("config", {})
+        for planner, result in run.get("navigation", {}).items():
+            if not isinstance(result, dict):
+                continue
+            entry = result if scenario is None else result.get("per_scenario", {}).get(scenario)
+            if entry:
+                key = (
+                    plugin_label("estimator", config.get("estimator")),
+                    plugin_label("mapper", config.get("mapper")),
+                    planner,
+                )
+                grouped[key].append(entry)
+    if not grouped:
+        return None
+    columns = [
+        "Estimator",
+        "Mapper",
+        "Planner",
+        "Success",
+        "Timeout",
+        "Collision",
+        "Time (s)",
+        "Path (m)",
+        "Trials",
+    ]
+    best = dict(zip(columns[3:8], NAV_BEST.values(), strict=True))
+    rows = []
+    for (estimator, mapper, planner), entries in sorted(grouped.items()):
+        rows.append(
+            [
+                estimator,
+                mapper,
+                planner,
+                *[_weighted(entries, key) for key in NAV_KEYS],
+                int(sum(e.get("trials", 0) for e in entries)),
+            ]
+        )
+    title = "Navigation, all scenarios" if scenario is None else f"Navigation, {scenario}"
+    return Table(title=title, columns=columns, rows=rows, best=best, digits=2)
+
+
+def comparison_tables(runs: list[dict[str, Any]]) -> dict[str, Table]:
+    """Table stem → table, for every section present in the runs."""
+    tables: dict[str, Table] = {}
+    overall = _metric_table(
+        runs, "overall", "estimator", OVERALL_PAIRS, "Overall competency estimators"
+    )
+    regional = _metric_table(
+        runs, "regional", "mapper", REGIONAL_PAIRS, "Regional competency mappers"
+    )
+    if overall:
+        tables["overall"] = overall
+    if regional:
+        tables["regional"] = regional
+    navigation = _navigation_table(runs, None)
+    if navigation:
+        tables["navigation"] = navigation
+        scenarios = sorted(
+            {
+                s
+                for run in runs
+                for r in run.get("navigation", {}).values()
+                if isinstance(r, dict)
+                for s in r.get("per_scenario", {})
+            }
+        )
+        for scenario in scenarios:
+            table = _navigation_table(runs, scenario)
+            if table:
+                tables[f"navigation_{scenario}"] = table
+    return tables

@@ -1,0 +1,58 @@
+"""Comparison tables from a folder of run results (the report task's logic)."""
+
+import json
+
+import pytest
+
+from parce_bench.comparison import NoResultsError, collect_runs, comparison_tables, plugin_label
+
+
+def _write_run(folder, estimator, planner, auroc, success, trials=10):
+    folder.mkdir(parents=True)
+    pair = {"ks": auroc - 0.1, "auroc": auroc, "fpr95": 1 - auroc, "n": [10, 5]}
+    nav = {
+        "success_rate": success,
+        "timeout_rate": 1 - success,
+        "collision_rate": 0.1,
+        "navigation_time": 60.0,
+        "path_length": 30.0,
+        "trials": trials,
+    }
+    results = {
+        "overall": {
+            "correct_vs_misclassified": pair,
+            "correct_vs_ood": pair,
+            "misclassified_vs_ood": pair,
+            "seconds_per_image": 0.001,
+        },
+        "navigation": {planner: {**nav, "per_scenario": {"astro1": nav}}},
+        "config": {"estimator": {"name": estimator, "value": 1.0}, "mapper": {"name": "none"}},
+        "status": "complete",
+    }
+    (folder / "results.json").write_text(json.dumps(results))
+
+
+def test_rows_per_estimator_and_planner_with_best_in_bold(tmp_path):
+    _write_run(tmp_path / "0", "none", "baseline", auroc=0.7, success=0.5)
+    _write_run(tmp_path / "1", "none", "trajectory_both", auroc=0.7, success=0.9)
+    runs = collect_runs(tmp_path)
+    tables = comparison_tables(runs)
+    assert set(tables) == {"overall", "navigation", "navigation_astro1"}
+    assert len(tables["overall"].rows) == 1  # same estimator config → one row
+    nav = tables["navigation"]
+    assert [row[2] for row in nav.rows] == ["baseline", "trajectory_both"]
+    markdown = nav.to_markdown()
+    assert "**0.90**" in markdown and "| 0.50 |" in markdown
+    assert r"\textbf{0.90}" in nav.to_latex()
+
+
+def test_labels_show_non_default_parameters():
+    assert plugin_label("estimator", {"name": "none", "value": 1.0}) == "none"
+    assert plugin_label("estimator", {"name": "none", "value": 0.5}) == "none(value=0.5)"
+
+
+def test_folder_without_results_says_so(tmp_path):
+    with pytest.raises(NoResultsError, match="No results.json"):
+        collect_runs(tmp_path)
+    with pytest.raises(NoResultsError, match="does not exist"):
+        collect_runs(tmp_path / "missing")
