@@ -16,8 +16,9 @@ task: pipeline
 seed: 0
 # Navigation trials per scenario; null = the profile's `trials`.
 trials: null
-# torch intra-op threads (written beside every timing); null leaves torch's default.
-torch_threads: 2
+# torch intra-op threads (written beside every timing); null = 2 for a single run (the
+# reference machine has 2 cores), 1 per job in a -m sweep (one job per core).
+torch_threads: null
 # For task=report: the multirun folder to aggregate.
 sweep_dir: null
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import importlib
 import logging
+import os
 import random
 import sys
 from dataclasses import dataclass
@@ -68,6 +69,14 @@ def output_dir() -> Path:
     return Path.cwd()
 
 
+def in_sweep() -> bool:
+    """Whether this process runs a job of a ``-m`` multirun."""
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    return HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN
+
+
 def seed_everything(seed: int) -> None:
     random.seed(seed)
     np.random.seed(seed)
@@ -77,10 +86,12 @@ def seed_everything(seed: int) -> None:
 def make_context(cfg: DictConfig) -> RunContext:
     profile = to_dataclass(cfg.profile, ProfileConfig, "profile")
     threads = cfg.get("torch_threads")
-    if threads is not None:
-        if int(threads) < 1:
-            raise ConfigError(f"torch_threads must be ≥ 1, got {threads}.")
-        torch.set_num_threads(int(threads))
+    if threads is None:
+        # sweep jobs run one per core: more threads per job would only oversubscribe the cores
+        threads = 1 if in_sweep() else min(2, os.cpu_count() or 1)
+    if int(threads) < 1:
+        raise ConfigError(f"torch_threads must be ≥ 1, got {threads}.")
+    torch.set_num_threads(int(threads))
     seed_everything(int(cfg.seed))
     return RunContext(output_dir=output_dir(), profile=profile, cache=ArtifactCache())
 
