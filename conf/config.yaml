@@ -6,7 +6,7 @@ defaults:
   - estimator: none
   - mapper: none
   - planner: null
-  - scenario: null
+  - scenario: all
   - profile: default
   - override hydra/launcher: joblib
   - _self_

@@ -1,0 +1,138 @@
+"""A PyBullet world: its own DIRECT client holding the terrain body and unfamiliar objects.
+
+Each :class:`World` owns a separate ``BulletClient``, so several worlds (environments, dataset
+builders) coexist in one process without sharing PyBullet's global connection.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pybullet as p
+from PIL import Image
+from pybullet_utils.bullet_client import BulletClient
+
+from parce_bench.camera import CameraModel
+from parce_bench.sim.assets import footprint, spawn_object
+from parce_bench.sim.rendering import Frame, RenderConfig, render_frame
+from parce_bench.sim.terrain import Terrain
+
+
+@dataclass(frozen=True)
+class PlacedObject:
+    """An unfamiliar object in a world.
+
+    Attributes:
+        kind: a registered object kind (see :mod:`parce_bench.sim.assets`).
+        x, y: ground position (m); yaw_deg: heading of its +x axis; scale: size factor.
+    """
+
+    kind: str
+    x: float
+    y: float
+    yaw_deg: float = 0.0
+    scale: float = 1.0
+
+    def footprint(self) -> np.ndarray:
+        """Corners (4, 2) of its ground footprint in the world."""
+        return footprint(self.kind, self.x, self.y, self.yaw_deg, self.scale)
+
+
+class World:
+    """Terrain and objects in a fresh PyBullet DIRECT client.
+
+    Attributes:
+        client: the ``BulletClient`` (call its methods instead of the global ``pybullet``).
+        terrain: the generated surface; terrain_body: its body id.
+        objects: ``{body id: PlacedObject}`` of the unfamiliar objects.
+    """
+
+    def __init__(self, terrain: Terrain, render: RenderConfig, gravity: float = 9.81) -> None:
+        self.terrain = terrain
+        self.render_config = render
+        self.client = BulletClient(connection_mode=p.DIRECT)
+        self.client.setGravity(0.0, 0.0, -gravity)
+        self.terrain_body = self._add_terrain()
+        self.objects: dict[int, PlacedObject] = {}
+
+    def _add_terrain(self) -> int:
+        terrain = self.terrain
+        n = terrain.config.resolution
+        step = terrain.config.size_m / (n - 1)
+        heights = terrain.heights
+        shape = self.client.createCollisionShape(
+            p.GEOM_HEIGHTFIELD,
+            meshScale=[step, step, 1.0],
+            heightfieldData=heights.ravel().tolist(),  # index ix + n * iy
+            numHeightfieldRows=n,
+            numHeightfieldColumns=n,
+        )
+        # Bullet centres a heightfield between its lowest and highest point.
+        middle = 0.5 * (float(heights.max()) + float(heights.min()))
+        body = self.client.createMultiBody(0, shape, basePosition=[0.0, 0.0, middle])
+        self.client.changeDynamics(body, -1, lateralFriction=0.9)
+        # The heightfield's texture runs along +y by rows and along −x by columns.
+        texture = np.ascontiguousarray(terrain.texture[:, ::-1])
+        with tempfile.TemporaryDirectory(prefix="parce_bench_texture_") as folder:
+            path = Path(folder) / "terrain.png"
+            Image.fromarray(texture).save(path)
+            texture_id = self.client.loadTexture(str(path))
+        self.client.changeVisualShape(
+            body, -1, textureUniqueId=texture_id, rgbaColor=[1, 1, 1, 1], specularColor=[0, 0, 0]
+        )
+        return body
+
+    def add_object(self, placed: PlacedObject) -> int:
+        """Spawn an unfamiliar object standing on the terrain; returns its body id."""
+        corners = placed.footprint()
+        ground = float(np.min(self.terrain.height_at(np.vstack([corners, [placed.x, placed.y]]))))
+        body = spawn_object(
+            self.client, placed.kind, (placed.x, placed.y, ground), placed.yaw_deg, placed.scale
+        )
+        self.objects[body] = placed
+        return body
+
+    def remove_object(self, body: int) -> None:
+        self.client.removeBody(body)
+        del self.objects[body]
+
+    def ground_pose(self, x: float, y: float, yaw: float) -> tuple[np.ndarray, np.ndarray]:
+        """A rover ground frame standing on the terrain at (x, y), tilted with the slope."""
+        # Fit the tilt from the heights under a rover-sized cross.
+        reach = 0.45
+        offsets = np.array([[reach, 0], [-reach, 0], [0, reach], [0, -reach]])
+        heading = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
+        samples = self.terrain.height_at(np.array([x, y]) + offsets @ heading.T)
+        pitch_slope = (samples[0] - samples[1]) / (2 * reach)
+        roll_slope = (samples[2] - samples[3]) / (2 * reach)
+        forward = heading @ np.array([1.0, 0.0])
+        left = heading @ np.array([0.0, 1.0])
+        forward3 = np.array([*forward, pitch_slope])
+        left3 = np.array([*left, roll_slope])
+        forward3 /= np.linalg.norm(forward3)
+        up = np.cross(forward3, left3)
+        up /= np.linalg.norm(up)
+        left3 = np.cross(up, forward3)
+        rotation = np.stack([forward3, left3, up], axis=1)
+        position = np.array([x, y, float(self.terrain.height_at(np.array([x, y])))])
+        return position, rotation
+
+    def render(self, camera: CameraModel, position: np.ndarray, rotation: np.ndarray) -> Frame:
+        """Render the camera mounted on the rover ground frame ``(position, rotation)``."""
+        return render_frame(
+            self.client,
+            camera,
+            position,
+            rotation,
+            self.terrain.config.sun_direction,
+            self.render_config,
+        )
+
+    def close(self) -> None:
+        """Disconnect the PyBullet client (safe to call twice)."""
+        if self.client is not None:
+            self.client.disconnect()
+            self.client = None

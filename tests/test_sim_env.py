@@ -1,0 +1,193 @@
+"""The Gymnasium env: API contract, determinism, collisions, masks, camera projection."""
+
+import gymnasium as gym
+import numpy as np
+import pybullet as p
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import parce_bench.sim as sim
+from parce_bench.camera import CameraModel
+from parce_bench.config import ConfigError
+from parce_bench.sim.scenarios import Scenario, scenarios_from_config
+from parce_bench.sim.world import PlacedObject
+
+SMALL = {"image_height": 48, "image_width": 64}
+
+
+def _drive_straight_at_goal(env, max_steps):
+    """Steer at the current waypoint at full speed; the sim time of the first collision."""
+    obs, info = env.reset(seed=0)
+    for _ in range(max_steps):
+        x, y, heading = obs["state"][:3]
+        gx, gy = info["goal"]
+        error = (np.arctan2(gy - y, gx - x) - heading + np.pi) % (2 * np.pi) - np.pi
+        obs, _, terminated, truncated, info = env.step((0.8, np.clip(2.0 * error, -0.4, 0.4)))
+        if info["collision"]:
+            return info["sim_time"]
+        if terminated or truncated:
+            return None
+    return None
+
+
+def test_registered_env_passes_gymnasium_checker():
+    env = gym.make(sim.ENV_ID, scenario="astro1", **SMALL)
+    check_env(env.unwrapped, skip_render_check=False)
+    obs, info = env.reset(seed=0)
+    assert obs["image"].shape == (48, 64, 3) and obs["image"].dtype == np.uint8
+    assert obs["state"].shape == (5,) and obs["state"].dtype == np.float32
+    expected = {"collision", "rollover", "waypoint_index", "goal", "distance_to_goal"}
+    expected |= {"unfamiliar_mask", "sim_time", "frame_fresh"}
+    assert expected <= set(info)
+    assert info["unfamiliar_mask"].shape == (48, 64)
+    unwrapped = env.unwrapped
+    assert 0.9 < unwrapped.rover_length < 1.1 and 0.6 < unwrapped.rover_width < 0.75
+    assert unwrapped.camera.height == 48 and unwrapped.terrain.class_map.ndim == 2
+    assert unwrapped.obstacle_footprints.shape == (1, 4, 2)
+    env.close()
+
+
+def test_reset_is_deterministic_and_seed_moves_the_jittered_start():
+    env = sim.make_env("astro2", start_jitter_m=0.3, start_jitter_deg=5.0, **SMALL)
+
+    def rollout(seed):
+        obs, _ = env.reset(seed=seed)
+        states = [obs["state"]]
+        for k in range(15):
+            obs, *_ = env.step((0.6, 0.3 * np.sin(k)))
+            states.append(obs["state"])
+        return np.array(states), obs["image"]
+
+    states_a, image_a = rollout(7)
+    states_b, image_b = rollout(7)
+    states_c, _ = rollout(8)
+    np.testing.assert_array_equal(states_a, states_b)
+    np.testing.assert_array_equal(image_a, image_b)
+    assert np.abs(states_a[0, :2] - states_c[0, :2]).max() > 1e-3
+    env.close()
+
+
+def test_camera_every_renders_only_when_asked():
+    env = sim.make_env("astro1", camera_every=3, **SMALL)
+    env.reset(seed=0)
+    fresh = [env.step((0.5, 0.0))[4]["frame_fresh"] for _ in range(6)]
+    assert fresh == [False, False, True, False, False, True]
+    stale = env.step((0.5, 0.0))[0]["image"]
+    now = env.render_camera().rgb
+    assert stale.shape == now.shape and not np.array_equal(stale, now)  # the rover moved
+    env.close()
+
+
+@pytest.mark.parametrize("name", sim.scenario_names())
+def test_driving_straight_at_the_goal_collides(name):
+    env = sim.make_env(name, camera_every=1000, **SMALL)
+    hit = _drive_straight_at_goal(env, max_steps=int(env.scenario.time_limit * 10))
+    assert hit is not None, f"{name}: driving straight at the goals never touched an obstacle"
+    env.close()
+
+
+def test_collision_with_an_astronaut_is_reported_and_episode_goes_on():
+    scenario = Scenario(
+        name="bump",
+        start=(0.0, 0.0, 0.0),
+        waypoints=((8.0, 0.0),),
+        obstacles=(PlacedObject("astronaut", 2.5, 0.0, 90.0),),
+        terrain_seed=3,
+    )
+    env = sim.make_env(scenario, camera_every=1000, **SMALL)
+    env.reset(seed=0)
+    flags = []
+    for _ in range(60):
+        _, _, terminated, truncated, info = env.step((0.6, 0.0))
+        flags.append(info["collision"])
+        assert not terminated and not truncated
+    first = flags.index(True)
+    # The astronaut's near side is ~2.3 m ahead, the Husky's bumper 0.5 m ahead of its centre.
+    assert 2.0 < 0.6 * 0.1 * first + 0.5 < 3.2 and not any(flags[: first - 1])
+    env.close()
+
+
+def test_unfamiliar_mask_is_exactly_the_objects_pixels():
+    env = sim.make_env("astro1", **SMALL)
+    env.reset(seed=0)
+    astronaut = env.obstacle_ids[0]
+    # Stand 3 m in front of the astronaut, looking at it.
+    ax, ay = env.scenario.obstacles[0].x, env.scenario.obstacles[0].y
+    position, rotation = env.world.ground_pose(ax - 3.0, ay, 0.0)
+    frame = env.world.render(env.camera, position, rotation)
+    mask = frame.segmentation == astronaut
+    assert 0.02 < mask.mean() < 0.5
+    # Remove the astronaut: exactly the masked pixels change.
+    env.world.client.resetBasePositionAndOrientation(astronaut, [500, 500, -50], [0, 0, 0, 1])
+    empty = env.world.render(env.camera, position, rotation)
+    changed = np.any(frame.rgb != empty.rgb, axis=-1)
+    assert changed[mask].mean() > 0.95
+    # Outside the mask only the astronaut's shadow differs: those pixels got darker.
+    outside = changed & ~mask
+    darker = frame.rgb.astype(int).sum(-1) < empty.rgb.astype(int).sum(-1)
+    assert np.all(darker[outside]) and outside.mean() < 0.1
+    # The env's info mask is the same segmentation lookup.
+    _, info = env.reset(seed=0)
+    env.world.client.resetBasePositionAndOrientation(astronaut, [500, 500, -50], [0, 0, 0, 1])
+    assert not env.step((0.0, 0.0))[4]["unfamiliar_mask"].any()
+    env.close()
+
+
+def test_projected_rover_points_land_where_the_renderer_draws_them():
+    camera = CameraModel(width=96, height=72)
+    env = sim.make_env("astro1", camera=camera)
+    env.reset(seed=0)
+    position, rotation = env.rover.pose()
+    client = env.world.client
+    for forward, left, up in [(3.0, 0.0, 0.2), (4.0, 1.2, 0.0), (6.0, -2.0, 0.5)]:
+        world = position + rotation @ np.array([forward, left, up])
+        marker = client.createMultiBody(
+            0,
+            -1,
+            client.createVisualShape(p.GEOM_SPHERE, radius=0.08, rgbaColor=[1, 0, 1, 1]),
+            basePosition=world.tolist(),
+        )
+        frame = env.render_camera()
+        rows, cols = np.nonzero(frame.segmentation == marker)
+        assert rows.size > 0, "marker not drawn"
+        (u, v), in_front = camera.project_rover_points(np.array([forward, left, up]))
+        assert in_front
+        assert abs(cols.mean() + 0.5 - u) < 1.5 and abs(rows.mean() + 0.5 - v) < 1.5
+        client.removeBody(marker)
+    env.close()
+
+
+def test_bad_input_gets_clear_errors():
+    with pytest.raises(ConfigError, match="Unknown scenario 'astro3'.*astro1"):
+        sim.make_env("astro3")
+    with pytest.raises(ValueError, match="too small to render"):
+        sim.make_env("astro1", image_height=8, image_width=8)
+    with pytest.raises(ConfigError, match="waypoint 0 .* inside the astronaut"):
+        Scenario.from_dict(
+            {
+                "name": "bad",
+                "start": [0, 0, 0],
+                "waypoints": [[5.0, 0.05]],
+                "obstacles": [{"kind": "astronaut", "x": 5.0, "y": 0.0}],
+            }
+        )
+    with pytest.raises(ConfigError, match="Unknown simulator option"):
+        sim.make_env("astro1", camera_evry=3)
+    with pytest.raises(ConfigError, match="Unknown object kind 'robot'"):
+        Scenario.from_dict(
+            {
+                "name": "b",
+                "start": [0, 0, 0],
+                "waypoints": [[5, 0]],
+                "obstacles": [{"kind": "robot", "x": 1, "y": 1}],
+            }
+        )
+
+
+def test_scenario_all_means_the_five_paper_scenarios():
+    names = [s.name for s in scenarios_from_config("all")]
+    assert names == ["astro1", "astro2", "habitat1", "ladder1", "ladder2"]
+    limits = [s.time_limit for s in scenarios_from_config("all")]
+    assert limits == [75.0, 90.0, 90.0, 75.0, 90.0]
+    for scenario in scenarios_from_config("all"):
+        assert 2 <= len(scenario.waypoints) <= 3 and 20.0 < scenario.path_length() < 48.0
