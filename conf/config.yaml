@@ -18,6 +18,11 @@ seed: 0
 trials: null
 # torch intra-op threads (written beside every timing); null leaves torch's default.
 torch_threads: 2
+# Your own images instead of the simulator's (ImageFolder layout: ID/<class>/*, OOD/*,
+# optional OOD_masks/*; see parce_bench/datasets.py); null = render them in the simulator.
+data_dir: null
+# Image labels: simulator (exact ground-truth classes) | clusters (features → PCA → k-means).
+data_labels: simulator
 # For task=report: the multirun folder to aggregate.
 sweep_dir: null
 

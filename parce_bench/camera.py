@@ -68,12 +68,19 @@ class CameraModel:
         return math.degrees(2.0 * math.atan((self.width / 2.0) / self.focal_px))
 
     def projection_matrix(self) -> list[float]:
-        """OpenGL projection matrix, column-major, as ``p.computeProjectionMatrixFOV`` gives."""
+        """OpenGL projection matrix, column-major: ``p.computeProjectionMatrixFOV``'s, with the
+        principal point shifted by half a pixel to match TinyRenderer's pixel sampling."""
         f = 1.0 / math.tan(math.radians(self.fov_y_deg) / 2.0)
         n, fa = self.near, self.far
         m = np.zeros((4, 4))
         m[0, 0] = f / self.aspect
         m[1, 1] = f
+        # TinyRenderer samples pixel (r, c) half a pixel off its centre (at column c and row
+        # r + 1 of our convention); this sub-pixel shift of the principal point makes every
+        # rendered pixel show the ray through its centre, as project_rover_points assumes
+        # (checked in tests/test_sim_env.py against rendered markers and the depth buffer).
+        m[0, 2] = 1.0 / self.width
+        m[1, 2] = 1.0 / self.height
         m[2, 2] = (fa + n) / (n - fa)
         m[2, 3] = 2.0 * fa * n / (n - fa)
         m[3, 2] = -1.0

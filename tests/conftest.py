@@ -25,3 +25,27 @@ def perception():
     train = ImageSet(images[:12], labels[:12], names)
     holdout = ImageSet(images[12:18], labels[12:18], names)
     return None, train, holdout, images[18:]
+
+
+@pytest.fixture(scope="session")
+def quick_profile():
+    """The quick profile (conf/profile/quick.yaml) as a ProfileConfig."""
+    from importlib import resources
+
+    import yaml
+
+    from parce_bench.config import ProfileConfig, to_dataclass
+
+    text = (resources.files("parce_bench.conf") / "profile" / "quick.yaml").read_text()
+    return to_dataclass(yaml.safe_load(text), ProfileConfig, "profile")
+
+
+@pytest.fixture(scope="session")
+def quick_dataset(quick_profile):
+    """The quick profile's simulator dataset (seed 0): {train, holdout, test, ood} ImageSets.
+
+    Built once per test session through the artifact cache (about 30 s on 2 cores).
+    """
+    from parce_bench.datasets import load_dataset
+
+    return load_dataset(quick_profile, seed=0, progress=False)

@@ -152,7 +152,7 @@ def test_projected_rover_points_land_where_the_renderer_draws_them():
         assert rows.size > 0, "marker not drawn"
         (u, v), in_front = camera.project_rover_points(np.array([forward, left, up]))
         assert in_front
-        assert abs(cols.mean() + 0.5 - u) < 1.5 and abs(rows.mean() + 0.5 - v) < 1.5
+        assert abs(cols.mean() + 0.5 - u) < 0.75 and abs(rows.mean() + 0.5 - v) < 0.75
         client.removeBody(marker)
     env.close()
 

@@ -1,11 +1,92 @@
-"""``task=data`` — not built yet (issue #3)."""
+"""``task=data`` — build (or load) the dataset, print a summary, write preview grids.
+
+Writes into the run folder: ``preview_<class>.png`` (a grid of each class's training images),
+``preview_ood.png`` (OOD images with their unfamiliar-pixel masks tinted red) and the summary
+under ``data`` in ``results.json``.
+"""
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import numpy as np
 from omegaconf import DictConfig
+from PIL import Image
 
-from parce_bench.tasks import NotBuiltError
+from parce_bench.data import ImageSet
+from parce_bench.datasets import dataset_from_config, summarize
+from parce_bench.results import update_results
+from parce_bench.tasks import RunContext
+
+GRID_COLUMNS = 6
+GRID_ROWS = 4
 
 
-def run(cfg: DictConfig, ctx: object) -> None:
-    raise NotBuiltError("task=data is not built yet (tracked in issue #3).")
+def image_grid(images: np.ndarray, columns: int = GRID_COLUMNS, scale: int = 2) -> Image.Image:
+    """Tile uint8 images ``(N, H, W, 3)`` into one picture, ``columns`` wide."""
+    n, h, w, _ = images.shape
+    rows = -(-n // columns)
+    canvas = np.zeros((rows * (h + 2), columns * (w + 2), 3), dtype=np.uint8)
+    for i, image in enumerate(images):
+        r, c = divmod(i, columns)
+        canvas[r * (h + 2) + 1 : r * (h + 2) + 1 + h, c * (w + 2) + 1 : c * (w + 2) + 1 + w] = image
+    picture = Image.fromarray(canvas)
+    return picture.resize((picture.width * scale, picture.height * scale), Image.NEAREST)
+
+
+def overlay_masks(images: np.ndarray, masks: np.ndarray) -> np.ndarray:
+    """Images with masked pixels blended towards red."""
+    tinted = images.astype(np.float32)
+    red = np.array([255.0, 0.0, 0.0])
+    tinted[masks] = 0.45 * tinted[masks] + 0.55 * red
+    return tinted.astype(np.uint8)
+
+
+def write_previews(splits: dict[str, ImageSet], folder: Path) -> list[Path]:
+    """One grid per class (training images) and one of OOD images with masks overlaid."""
+    folder.mkdir(parents=True, exist_ok=True)
+    count = GRID_COLUMNS * GRID_ROWS
+    written = []
+    train = splits["train"]
+    for label, name in enumerate(train.class_names):
+        images = train.images[train.labels == label][:count]
+        if len(images):
+            path = folder / f"preview_{name}.png"
+            image_grid(images).save(path)
+            written.append(path)
+    ood = splits["ood"]
+    if len(ood):
+        images = ood.images[:count]
+        if ood.masks is not None:
+            images = np.concatenate([images, overlay_masks(images, ood.masks[:count])])
+        path = folder / "preview_ood.png"
+        image_grid(images).save(path)
+        written.append(path)
+    return written
+
+
+def format_summary(summary: dict) -> str:
+    names = summary["class_names"]
+    splits = summary["splits"]
+    id_splits = [s for s in ("train", "holdout", "test") if s in splits]
+    lines = [f"{'class':<16}" + "".join(f"{s:>9}" for s in id_splits)]
+    for name in names:
+        lines.append(
+            f"{name:<16}" + "".join(f"{splits[s]['per_class'][name]:>9}" for s in id_splits)
+        )
+    lines.append(f"{'total':<16}" + "".join(f"{splits[s]['images']:>9}" for s in id_splits))
+    ood = splits.get("ood", {})
+    share = ood.get("unfamiliar_pixel_share")
+    share_text = "unknown (no masks)" if share is None else f"{100 * share:.1f}%"
+    lines.append(f"OOD images: {ood.get('images', 0)}, unfamiliar pixel share: {share_text}")
+    return "\n".join(lines)
+
+
+def run(cfg: DictConfig, ctx: RunContext) -> dict[str, ImageSet]:
+    splits = dataset_from_config(cfg, ctx.profile, ctx.cache)
+    summary = summarize(splits)
+    print(format_summary(summary))
+    previews = write_previews(splits, ctx.output_dir)
+    print(f"Previews: {', '.join(p.name for p in previews)} in {ctx.output_dir}")
+    update_results(ctx.output_dir, {"data": summary}, cfg)
+    return splits

@@ -1,0 +1,273 @@
+"""The benchmark's datasets: ID splits (train / holdout / test) and OOD images with masks.
+
+:func:`load_dataset` returns ``{"train", "holdout", "test", "ood"}`` → :class:`ImageSet`. The
+first call renders the images in the simulator's training worlds (see
+:mod:`parce_bench.sim.dataset`) and stores them in the artifact cache under a key of exactly
+the config that determines them (:func:`dataset_key`); later calls load them from the cache.
+
+* ID images are split 72/18/10 per class (stratified) into train / holdout / test; their
+  masks are all False. OOD images carry label −1 and exact unfamiliar-pixel masks.
+* ``labels="clusters"`` replaces the simulator's class labels by the paper's alternative:
+  k-means clusters of PCA-reduced image features (colour thumbnail + local contrast).
+* ``data_dir`` brings your own images in torchvision ImageFolder layout instead::
+
+      data_dir/ID/<class>/*.png        in-distribution images, one folder per class
+      data_dir/OOD/**/*.png            OOD images
+      data_dir/OOD_masks/**/<stem>.png optional masks (non-zero = unfamiliar), same relative
+                                       path and file stem as the OOD image
+
+  Images are resized to the profile's size.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+from PIL import Image
+
+from parce_bench.cache import ArtifactCache
+from parce_bench.config import ConfigError, ProfileConfig
+from parce_bench.data import OOD_LABEL, ImageSet, load_splits, save_splits
+
+SPLIT_FRACTIONS = {"train": 0.72, "holdout": 0.18, "test": 0.10}
+LABELLINGS = ("simulator", "clusters")
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
+
+
+def generation_config(profile: ProfileConfig, seed: int):
+    """The simulator's :class:`~parce_bench.sim.dataset.GenerationConfig` for a profile."""
+    from parce_bench.sim.dataset import GenerationConfig
+
+    return GenerationConfig(
+        image_height=profile.image_height,
+        image_width=profile.image_width,
+        id_images=profile.id_images,
+        ood_images=profile.ood_images,
+        seed=seed,
+    )
+
+
+def dataset_key(
+    profile: ProfileConfig,
+    seed: int,
+    data_dir: str | Path | None = None,
+    labels: str = "simulator",
+) -> dict[str, Any]:
+    """Exactly the config that determines the dataset (the cache key; models key on it too)."""
+    if labels not in LABELLINGS:
+        raise ConfigError(f"data_labels must be one of {list(LABELLINGS)}, got '{labels}'.")
+    common = {"labels": labels, "splits": SPLIT_FRACTIONS, "seed": seed}
+    if data_dir is not None:
+        folder = _checked_folder(data_dir)
+        size = {"image_height": profile.image_height, "image_width": profile.image_width}
+        return {
+            "source": "folder",
+            "folder": str(folder),
+            "files": _fingerprint(folder),
+            **size,
+            **common,
+        }
+    from parce_bench.sim.dataset import GENERATOR_VERSION
+
+    return {
+        "source": "simulator",
+        "generator_version": GENERATOR_VERSION,
+        "generation": dataclasses.asdict(generation_config(profile, seed)),
+        **common,
+    }
+
+
+def load_dataset(
+    profile: ProfileConfig,
+    seed: int,
+    cache: ArtifactCache | None = None,
+    data_dir: str | Path | None = None,
+    labels: str = "simulator",
+    progress: bool = True,
+) -> dict[str, ImageSet]:
+    """The dataset's four splits, built through the cache on first use.
+
+    Args:
+        profile: image size and image counts.
+        seed: generation (and split) seed.
+        cache: the artifact cache (default: ``ArtifactCache()`` at ``$PARCE_BENCH_CACHE``).
+        data_dir: a folder of your own images (ImageFolder layout, see the module docstring)
+            instead of the simulator's.
+        labels: ``"simulator"`` (exact ground-truth classes) or ``"clusters"`` (k-means).
+        progress: show progress bars while building.
+    """
+    cache = cache or ArtifactCache()
+    key = dataset_key(profile, seed, data_dir, labels)
+
+    def build(folder: Path) -> None:
+        if data_dir is not None:
+            id_all, ood = read_image_folder(_checked_folder(data_dir), profile)
+        else:
+            id_all, ood = _generate(profile, seed, progress)
+        if labels == "clusters":
+            id_all = cluster_labelled(id_all, len(id_all.class_names), seed)
+            ood = dataclasses.replace(ood, class_names=list(id_all.class_names))
+        splits = {**split_id(id_all, seed), "ood": ood}
+        save_splits(folder, splits, meta={"key": key, "summary": summarize(splits)})
+
+    folder = cache.get_or_build("dataset", key, build)
+    return load_splits(folder)
+
+
+def dataset_from_config(cfg: Any, profile: ProfileConfig, cache: ArtifactCache | None = None):
+    """:func:`load_dataset` with the run config's ``seed``, ``data_dir`` and ``data_labels``."""
+    return load_dataset(
+        profile,
+        int(cfg.seed),
+        cache,
+        data_dir=cfg.get("data_dir"),
+        labels=str(cfg.get("data_labels") or "simulator"),
+    )
+
+
+def _generate(profile: ProfileConfig, seed: int, progress: bool) -> tuple[ImageSet, ImageSet]:
+    from parce_bench.sim.dataset import DatasetGenerator
+
+    generator = DatasetGenerator(generation_config(profile, seed))
+    try:
+        return generator.id_images(progress), generator.ood_images(progress)
+    finally:
+        generator.close()
+
+
+# --- splitting and labelling ---------------------------------------------------------------
+def split_id(images: ImageSet, seed: int) -> dict[str, ImageSet]:
+    """Split ID images 72/18/10 into train / holdout / test, separately within each class."""
+    rng = np.random.default_rng(seed)
+    parts: dict[str, list[np.ndarray]] = {name: [] for name in SPLIT_FRACTIONS}
+    for label in np.unique(images.labels):
+        index = rng.permutation(np.flatnonzero(images.labels == label))
+        n_train = round(SPLIT_FRACTIONS["train"] * len(index))
+        n_holdout = round(SPLIT_FRACTIONS["holdout"] * len(index))
+        parts["train"].append(index[:n_train])
+        parts["holdout"].append(index[n_train : n_train + n_holdout])
+        parts["test"].append(index[n_train + n_holdout :])
+    return {
+        name: images.subset(rng.permutation(np.concatenate(idx))) for name, idx in parts.items()
+    }
+
+
+def image_features(images: np.ndarray) -> np.ndarray:
+    """Per-image features for clustering: a 16×12 colour thumbnail and a 4×4 contrast grid."""
+    features = []
+    for image in images:
+        thumb = cv2.resize(image, (16, 12), interpolation=cv2.INTER_AREA).astype(np.float32)
+        gray = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY).astype(np.float32)
+        contrast = np.abs(cv2.Laplacian(gray, cv2.CV_32F))
+        grid = cv2.resize(contrast, (4, 4), interpolation=cv2.INTER_AREA)
+        features.append(np.concatenate([thumb.ravel() / 255.0, grid.ravel() / 64.0]))
+    return np.array(features)
+
+
+def cluster_labelled(images: ImageSet, n_clusters: int, seed: int) -> ImageSet:
+    """The paper's alternative labelling: features → PCA → k-means clusters as classes."""
+    from sklearn.cluster import KMeans
+    from sklearn.decomposition import PCA
+    from sklearn.preprocessing import StandardScaler
+
+    features = StandardScaler().fit_transform(image_features(images.images))
+    components = min(32, features.shape[1], len(features) - 1)
+    reduced = PCA(n_components=components, random_state=seed).fit_transform(features)
+    clusters = KMeans(n_clusters=n_clusters, n_init=10, random_state=seed).fit_predict(reduced)
+    names = [f"cluster_{k}" for k in range(n_clusters)]
+    return ImageSet(images.images, clusters, names, images.masks)
+
+
+# --- your own images -----------------------------------------------------------------------
+def _checked_folder(data_dir: str | Path) -> Path:
+    folder = Path(data_dir).expanduser().resolve()
+    if not (folder / "ID").is_dir():
+        raise ConfigError(
+            f"data_dir {folder} needs an ID/<class>/ folder of images (and OOD/ for OOD images)."
+        )
+    return folder
+
+
+def _image_files(folder: Path) -> list[Path]:
+    return sorted(p for p in folder.rglob("*") if p.suffix.lower() in IMAGE_SUFFIXES)
+
+
+def _fingerprint(folder: Path) -> str:
+    """A hash of every image's relative path, size and modification time."""
+    digest = hashlib.sha256()
+    for path in _image_files(folder):
+        stat = path.stat()
+        digest.update(f"{path.relative_to(folder)}:{stat.st_size}:{stat.st_mtime_ns}\n".encode())
+    return digest.hexdigest()[:16]
+
+
+def _read_rgb(path: Path, profile: ProfileConfig) -> np.ndarray:
+    with Image.open(path) as image:
+        image = image.convert("RGB").resize((profile.image_width, profile.image_height))
+        return np.asarray(image, dtype=np.uint8)
+
+
+def read_image_folder(folder: Path, profile: ProfileConfig) -> tuple[ImageSet, ImageSet]:
+    """ID and OOD images from an ImageFolder-style folder (see the module docstring)."""
+    class_dirs = sorted(p for p in (folder / "ID").iterdir() if p.is_dir())
+    if not class_dirs:
+        raise ConfigError(f"{folder / 'ID'} has no class folders (expected ID/<class>/*.png).")
+    images, labels = [], []
+    for label, class_dir in enumerate(class_dirs):
+        for path in _image_files(class_dir):
+            images.append(_read_rgb(path, profile))
+            labels.append(label)
+    if not images:
+        raise ConfigError(f"No images ({', '.join(IMAGE_SUFFIXES)}) under {folder / 'ID'}.")
+    names = [d.name for d in class_dirs]
+    hw = (profile.image_height, profile.image_width)
+    id_all = ImageSet(np.stack(images), np.array(labels), names, np.zeros((len(images), *hw), bool))
+
+    ood_files = _image_files(folder / "OOD") if (folder / "OOD").is_dir() else []
+    ood_images = [_read_rgb(path, profile) for path in ood_files]
+    masks = None
+    mask_root = folder / "OOD_masks"
+    if mask_root.is_dir() and ood_files:
+        masks = np.stack([_read_mask(mask_root, folder / "OOD", path, hw) for path in ood_files])
+    ood = ImageSet(
+        np.stack(ood_images) if ood_images else np.zeros((0, *hw, 3), np.uint8),
+        np.full(len(ood_images), OOD_LABEL),
+        names,
+        masks,
+    )
+    return id_all, ood
+
+
+def _read_mask(mask_root: Path, ood_root: Path, image: Path, hw: tuple[int, int]) -> np.ndarray:
+    relative = image.relative_to(ood_root).with_suffix("")
+    candidates = [mask_root / relative.parent / (relative.name + s) for s in IMAGE_SUFFIXES]
+    found = next((c for c in candidates if c.is_file()), None)
+    if found is None:
+        raise ConfigError(
+            f"OOD_masks/ exists but has no mask for {image.name} (expected "
+            f"{mask_root / relative.parent / relative.name}.png)."
+        )
+    with Image.open(found) as mask:
+        mask = mask.convert("L").resize((hw[1], hw[0]), Image.NEAREST)
+        return np.asarray(mask) > 0
+
+
+# --- summary -------------------------------------------------------------------------------
+def summarize(splits: dict[str, ImageSet]) -> dict[str, Any]:
+    """Images per class and split, and the share of unfamiliar pixels in OOD images."""
+    names = next(iter(splits.values())).class_names
+    summary: dict[str, Any] = {"class_names": list(names), "splits": {}}
+    for split, images in splits.items():
+        counts = np.bincount(images.labels[images.labels >= 0], minlength=len(names))
+        entry: dict[str, Any] = {"images": len(images)}
+        if split != "ood":
+            entry["per_class"] = dict(zip(names, counts.tolist(), strict=True))
+        elif images.masks is not None and len(images):
+            entry["unfamiliar_pixel_share"] = float(images.masks.mean())
+        summary["splits"][split] = entry
+    return summary

@@ -1,0 +1,143 @@
+"""Datasets: exact labels and masks, splits, cache, clustering, your own images, task=data."""
+
+import dataclasses
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from PIL import Image
+from sklearn.metrics import adjusted_rand_score
+
+from parce_bench.cache import ArtifactCache
+from parce_bench.config import ConfigError
+from parce_bench.datasets import cluster_labelled, dataset_key, load_dataset
+from parce_bench.sim.dataset import DatasetGenerator, GenerationConfig
+from parce_bench.sim.rendering import pixel_classes, pixel_world_points
+from parce_bench.sim.terrain import CLASS_INDEX, CLASS_NAMES
+
+
+def test_quick_dataset_splits_sizes_balance_and_masks(quick_dataset, quick_profile):
+    train, holdout, test, ood = (quick_dataset[s] for s in ("train", "holdout", "test", "ood"))
+    n_id = len(train) + len(holdout) + len(test)
+    assert n_id == quick_profile.id_images and len(ood) == quick_profile.ood_images
+    assert abs(len(train) / n_id - 0.72) < 0.02 and abs(len(holdout) / n_id - 0.18) < 0.02
+    for split in (train, holdout, test, ood):
+        assert split.class_names == list(CLASS_NAMES)
+        assert split.images.shape[1:] == (quick_profile.image_height, quick_profile.image_width, 3)
+    counts = np.bincount(np.concatenate([train.labels, holdout.labels, test.labels]), minlength=8)
+    assert counts.min() > 0 and counts.max() <= 2 * counts.min()
+    for split in (train, holdout, test):
+        assert split.masks is not None and not split.masks.any()
+    assert np.all(ood.labels == -1)
+    shares = ood.masks.mean(axis=(1, 2))
+    assert shares.min() >= 0.05 and shares.max() < 1.0
+    # Masked pixels show the object, not the black sky.
+    assert ood.images[ood.masks].max(axis=-1).mean() > 40
+
+
+@pytest.fixture(scope="module")
+def generator():
+    config = GenerationConfig(image_height=48, image_width=64, id_images=16, ood_images=6)
+    gen = DatasetGenerator(dataclasses.replace(config, train_worlds=1))
+    yield gen
+    gen.close()
+
+
+def test_depth_unprojection_lands_on_the_terrain_surface(generator):
+    world = generator.worlds[0]
+    camera = generator.camera
+    position, rotation = world.ground_pose(3.0, -2.0, 0.7)
+    frame = world.render(camera, position, rotation)
+    ground = frame.segmentation == world.terrain_body
+    points = pixel_world_points(frame, camera)[ground]
+    surface = world.terrain.height_at(points[:, :2])
+    # The heightfield is triangulated, the lookup bilinear: they agree to millimetres.
+    assert ground.mean() > 0.3 and np.median(np.abs(points[:, 2] - surface)) < 0.01
+
+
+def test_labels_are_the_dominant_ground_class(generator):
+    images = generator.id_images(progress=False)
+    assert len(images) == 16 and set(images.labels) <= set(range(8))
+    world = generator.worlds[0]
+    # Inside a crater, looking at its floor from its centre: the crater's own class.
+    crater = max(world.terrain.craters, key=lambda c: c.radius)
+    position, rotation = world.ground_pose(crater.x - 0.45 * crater.radius, crater.y, 0.0)
+    frame = world.render(generator.camera, position, rotation)
+    classes = pixel_classes(frame, generator.camera, world.terrain, world.terrain_body)
+    expected = CLASS_INDEX["dark_crater" if crater.dark else "light_crater"]
+    ground = classes[classes >= 0]
+    assert np.bincount(ground, minlength=8).argmax() == expected
+
+
+def test_ood_masks_are_exactly_the_objects_pixels(generator):
+    images = generator.ood_images(progress=False)
+    assert len(images) == 6 and images.masks.shape == (6, 48, 64)
+    assert np.all(images.masks.mean(axis=(1, 2)) >= 0.05)
+    assert all(len(world.objects) == 0 for world in generator.worlds)  # objects removed again
+
+
+def test_dataset_is_cached_and_keyed_on_its_config(quick_dataset, quick_profile):
+    cache = ArtifactCache()
+    key = dataset_key(quick_profile, 0)
+    folder = cache.get("dataset", key)
+    assert folder is not None and cache.manifest(folder)["config"]["source"] == "simulator"
+    again = load_dataset(quick_profile, 0, cache, progress=False)
+    np.testing.assert_array_equal(again["train"].images, quick_dataset["train"].images)
+    bigger = dataclasses.replace(quick_profile, image_height=64)
+    assert dataset_key(bigger, 0) != key and dataset_key(quick_profile, 1) != key
+    with pytest.raises(ConfigError, match="data_labels must be one of"):
+        dataset_key(quick_profile, 0, labels="kmeans")
+
+
+def test_cluster_labels_follow_the_scene_classes(quick_dataset):
+    train = quick_dataset["train"]
+    clustered = cluster_labelled(train, 8, seed=0)
+    assert clustered.class_names == [f"cluster_{k}" for k in range(8)]
+    assert set(np.unique(clustered.labels)) <= set(range(8))
+    assert adjusted_rand_score(train.labels, clustered.labels) > 0.1
+
+
+def test_bring_your_own_image_folder(tmp_path, quick_dataset, quick_profile):
+    train, ood = quick_dataset["train"], quick_dataset["ood"]
+    for label in (0, 1):
+        folder = tmp_path / "ID" / f"class_{label}"
+        folder.mkdir(parents=True)
+        for i, image in enumerate(train.images[train.labels == label][:10]):
+            Image.fromarray(image).save(folder / f"{i}.png")
+    (tmp_path / "OOD").mkdir()
+    (tmp_path / "OOD_masks").mkdir()
+    for i in range(4):
+        Image.fromarray(ood.images[i]).save(tmp_path / "OOD" / f"o{i}.png")
+        Image.fromarray(ood.masks[i].astype(np.uint8) * 255).save(
+            tmp_path / "OOD_masks" / f"o{i}.png"
+        )
+    splits = load_dataset(quick_profile, 0, data_dir=tmp_path, progress=False)
+    assert splits["train"].class_names == ["class_0", "class_1"]
+    assert sum(len(splits[s]) for s in ("train", "holdout", "test")) == 20
+    np.testing.assert_array_equal(splits["ood"].masks, ood.masks[:4])
+    with pytest.raises(ConfigError, match="needs an ID/<class>/ folder"):
+        load_dataset(quick_profile, 0, data_dir=tmp_path / "OOD")
+
+
+def test_task_data_prints_summary_and_writes_previews(tmp_path, quick_dataset):
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "parce_bench",
+            "task=data",
+            "profile=quick",
+            f"hydra.run.dir={tmp_path}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "unfamiliar pixel share" in result.stdout and "dark_crater" in result.stdout
+    previews = {p.name for p in tmp_path.glob("preview_*.png")}
+    assert previews == {f"preview_{n}.png" for n in CLASS_NAMES} | {"preview_ood.png"}
+    summary = json.loads((tmp_path / "results.json").read_text())["data"]
+    assert summary["splits"]["ood"]["images"] == len(quick_dataset["ood"])
