@@ -235,13 +235,24 @@ class LunarNavEnv(gym.Env):
         }
 
 
-def sim_config(**overrides: Any) -> SimConfig:
-    """A :class:`SimConfig` with ``overrides``; unknown keys fail with the allowed ones."""
-    known = {f.name for f in dataclasses.fields(SimConfig)}
-    unknown = sorted(set(overrides) - known)
+def _checked(cls: type, values: dict[str, Any], where: str) -> Any:
+    known = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(values) - known)
     if unknown:
-        raise ConfigError(f"Unknown simulator option(s) {unknown}; allowed: {sorted(known)}.")
-    return SimConfig(**overrides)
+        raise ConfigError(f"Unknown {where} option(s) {unknown}; allowed: {sorted(known)}.")
+    return cls(**values)
+
+
+def sim_config(**overrides: Any) -> SimConfig:
+    """A :class:`SimConfig` with ``overrides``; unknown keys fail with the allowed ones.
+
+    ``terrain``, ``render`` and ``rover`` take their dataclass or a dict of its fields.
+    """
+    nested = {"terrain": TerrainConfig, "render": RenderConfig, "rover": RoverConfig}
+    for key, cls in nested.items():
+        if isinstance(overrides.get(key), dict):
+            overrides[key] = _checked(cls, overrides[key], f"simulator {key}")
+    return _checked(SimConfig, overrides, "simulator")
 
 
 def make_env(

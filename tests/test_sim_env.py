@@ -1,5 +1,7 @@
 """The Gymnasium env: API contract, determinism, collisions, masks, camera projection."""
 
+import dataclasses
+
 import gymnasium as gym
 import numpy as np
 import pybullet as p
@@ -107,6 +109,37 @@ def test_collision_with_an_astronaut_is_reported_and_episode_goes_on():
     env.close()
 
 
+def test_waypoints_goal_rollover_and_time_limit_end_episodes_as_documented():
+    scenario = Scenario(
+        name="short", start=(0.0, 0.0, 0.0), waypoints=((1.5, 0.0), (3.5, 0.0)), time_limit=20.0
+    )
+    env = sim.make_env(scenario, camera_every=1000, **SMALL)
+    env.reset(seed=0)
+    indices, terminated = [], False
+    while not terminated:
+        _, _, terminated, truncated, info = env.step((0.8, 0.0))
+        indices.append(info["waypoint_index"])
+        assert not truncated
+    assert indices[0] == 0 and indices[-1] == 1 and info["distance_to_goal"] < 1.0
+    assert info["sim_time"] < 8.0 and not info["rollover"]
+    # Upside down: rollover ends the episode.
+    env.reset(seed=0)
+    x, y, _ = env.scenario.start
+    env.world.client.resetBasePositionAndOrientation(
+        env.rover.body, [x, y, 1.0], p.getQuaternionFromEuler([np.pi, 0, 0])
+    )
+    for _ in range(10):
+        _, _, terminated, _, info = env.step((0.0, 0.0))
+    assert info["rollover"] and terminated
+    env.close()
+    limited = dataclasses.replace(scenario, name="limited", time_limit=1.0)
+    env = sim.make_env(limited, camera_every=1000, **SMALL)
+    env.reset(seed=0)
+    ends = [env.step((0.0, 0.0))[3] for _ in range(10)]
+    assert ends == [False] * 9 + [True]
+    env.close()
+
+
 def test_unfamiliar_mask_is_exactly_the_objects_pixels():
     env = sim.make_env("astro1", **SMALL)
     env.reset(seed=0)
@@ -173,6 +206,8 @@ def test_bad_input_gets_clear_errors():
         )
     with pytest.raises(ConfigError, match="Unknown simulator option"):
         sim.make_env("astro1", camera_evry=3)
+    with pytest.raises(ConfigError, match="Unknown simulator rover option"):
+        sim.make_env("astro1", rover={"torque": 3})
     with pytest.raises(ConfigError, match="Unknown object kind 'robot'"):
         Scenario.from_dict(
             {
