@@ -60,7 +60,7 @@ class SimConfig:
     image_height: int = 96
     image_width: int = 128
     camera_every: int = 1
-    physics_hz: int = 100
+    physics_hz: int = 50
     gravity: float = 9.81
     start_jitter_m: float = 0.0
     start_jitter_deg: float = 0.0
@@ -116,6 +116,7 @@ class LunarNavEnv(gym.Env):
         self.world = World(self.terrain, self.config.render, self.config.gravity)
         self.world.client.setPhysicsEngineParameter(fixedTimeStep=1.0 / self.config.physics_hz)
         self.obstacle_ids = [self.world.add_object(o) for o in self.scenario.obstacles]
+        self._obstacle_set = frozenset(self.obstacle_ids)
         self.obstacle_footprints = np.array([o.footprint() for o in self.scenario.obstacles])
         self.rover = Rover(self.world.client, self.config.rover)
         self.rover_length, self.rover_width = self.rover.length, self.rover.width
@@ -165,7 +166,7 @@ class LunarNavEnv(gym.Env):
         for _ in range(self._substeps):
             self.world.client.stepSimulation()
             self.rover.update(1.0 / self.config.physics_hz)
-            collision = collision or self.rover.touching(self.obstacle_ids)
+            collision = collision or self.rover.touching(self._obstacle_set)
         self._steps += 1
 
         distance = self._distance_to_goal()

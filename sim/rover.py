@@ -139,6 +139,6 @@ class Rover:
         _, rotation = self.pose()
         return bool(rotation[2, 2] < np.cos(np.radians(self.config.rollover_tilt_deg)))
 
-    def touching(self, bodies: list[int]) -> bool:
+    def touching(self, bodies: frozenset[int]) -> bool:
         """Whether the rover touches any of ``bodies`` after the last physics step."""
-        return any(self.client.getContactPoints(bodyA=self.body, bodyB=b) for b in bodies)
+        return any(c[2] in bodies for c in self.client.getContactPoints(bodyA=self.body))

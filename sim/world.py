@@ -92,6 +92,10 @@ class World:
         body = spawn_object(
             self.client, placed.kind, (placed.x, placed.y, ground), placed.yaw_deg, placed.scale
         )
+        # Objects are static: contacts with the terrain they stand on would only cost time
+        # (they dominated the physics step), so only the rover ever touches them.
+        for link in range(-1, self.client.getNumJoints(body)):
+            self.client.setCollisionFilterPair(body, self.terrain_body, link, -1, 0)
         self.objects[body] = placed
         return body
 
