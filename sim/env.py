@@ -54,6 +54,8 @@ class SimConfig:
         gravity: m/s² (Earth's: the Husky's motors and friction are tuned for it).
         start_jitter_m, start_jitter_deg: random offset of the start pose drawn at each
             ``reset(seed=...)`` (0 = always the scenario's exact start).
+        rover_visuals: load the Husky's meshes. The mast camera never sees the rover (tested),
+            so they only cost render time; turn on for third-person views.
         terrain, render, rover: the world's shape, the renderer's light, the drive.
     """
 
@@ -64,6 +66,7 @@ class SimConfig:
     gravity: float = 9.81
     start_jitter_m: float = 0.0
     start_jitter_deg: float = 0.0
+    rover_visuals: bool = False
     terrain: TerrainConfig = field(default_factory=TerrainConfig)
     render: RenderConfig = field(default_factory=RenderConfig)
     rover: RoverConfig = field(default_factory=RoverConfig)
@@ -118,7 +121,7 @@ class LunarNavEnv(gym.Env):
         self.obstacle_ids = [self.world.add_object(o) for o in self.scenario.obstacles]
         self._obstacle_set = frozenset(self.obstacle_ids)
         self.obstacle_footprints = np.array([o.footprint() for o in self.scenario.obstacles])
-        self.rover = Rover(self.world.client, self.config.rover)
+        self.rover = Rover(self.world.client, self.config.rover, self.config.rover_visuals)
         self.rover_length, self.rover_width = self.rover.length, self.rover.width
 
         h, w = self.camera.height, self.camera.width

@@ -43,7 +43,7 @@ class RoverConfig:
 
 
 class Rover:
-    """A Husky in a PyBullet client.
+    """A Husky in a PyBullet client (``visuals``: load its meshes for rendering).
 
     Attributes:
         body: the PyBullet body id.
@@ -51,11 +51,14 @@ class Rover:
         wheel_radius, track: wheel radius and distance between left and right wheels (m).
     """
 
-    def __init__(self, client: p, config: RoverConfig) -> None:
+    def __init__(self, client: p, config: RoverConfig, visuals: bool = False) -> None:
         self.client = client
         self.config = config
         client.setAdditionalSearchPath(pybullet_data.getDataPath())
-        self.body = client.loadURDF(HUSKY_URDF, [0.0, 0.0, 0.0], useFixedBase=False)
+        # The mast camera never sees the Husky itself, but TinyRenderer would still draw its
+        # meshes (and their shadows) in every frame — about 10 ms — so visuals are optional.
+        flags = 0 if visuals else p.URDF_IGNORE_VISUAL_SHAPES
+        self.body = client.loadURDF(HUSKY_URDF, [0.0, 0.0, 0.0], flags=flags)
         names = {
             client.getJointInfo(self.body, j)[1].decode(): j
             for j in range(client.getNumJoints(self.body))

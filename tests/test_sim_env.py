@@ -190,6 +190,18 @@ def test_projected_rover_points_land_where_the_renderer_draws_them():
     env.close()
 
 
+def test_the_mast_camera_never_sees_the_rover_itself():
+    env = sim.make_env("astro1", rover_visuals=True, **SMALL)
+    env.reset(seed=0)
+    for heading in np.linspace(0.0, 2 * np.pi, 4, endpoint=False):
+        x, y, _ = env.scenario.start
+        env.world.client.resetBasePositionAndOrientation(
+            env.rover.body, [x, y, 0.3], p.getQuaternionFromEuler([0, 0, heading])
+        )
+        assert not np.any(env.render_camera().segmentation == env.rover.body)
+    env.close()
+
+
 def test_bad_input_gets_clear_errors():
     with pytest.raises(ConfigError, match="Unknown scenario 'astro3'.*astro1"):
         sim.make_env("astro3")
