@@ -231,6 +231,21 @@ def test_bad_input_gets_clear_errors():
         )
 
 
+def test_hydra_scenario_group_composes_to_scenarios():
+    from hydra import compose, initialize_config_module
+
+    from parce_bench.app import register_configs
+
+    register_configs()
+    with initialize_config_module(config_module="parce_bench.conf", version_base="1.3"):
+        default = compose("config")
+        one = compose("config", overrides=["scenario=ladder2", "scenario.time_limit=60"])
+    assert [s.name for s in scenarios_from_config(default.scenario)] == sim.scenario_names()
+    (ladder2,) = scenarios_from_config(one.scenario)
+    assert ladder2.name == "ladder2" and ladder2.time_limit == 60.0
+    assert len(ladder2.obstacles) == 6 and ladder2.obstacles[0].kind == "ladder"
+
+
 def test_scenario_all_means_the_five_paper_scenarios():
     names = [s.name for s in scenarios_from_config("all")]
     assert names == ["astro1", "astro2", "habitat1", "ladder1", "ladder2"]

@@ -1,8 +1,9 @@
 """``task=data`` — build (or load) the dataset, print a summary, write preview grids.
 
 Writes into the run folder: ``preview_<class>.png`` (a grid of each class's training images),
-``preview_ood.png`` (OOD images with their unfamiliar-pixel masks tinted red) and the summary
-under ``data`` in ``results.json``.
+``preview_ood.png`` (OOD images with their unfamiliar-pixel masks tinted red),
+``map_<scenario>.png`` (top-down map of each chosen scenario) and the summary under ``data``
+in ``results.json``.
 """
 
 from __future__ import annotations
@@ -65,6 +66,19 @@ def write_previews(splits: dict[str, ImageSet], folder: Path) -> list[Path]:
     return written
 
 
+def write_scenario_maps(node: DictConfig, folder: Path) -> list[Path]:
+    """A top-down map (terrain classes, obstacles, route) of every scenario in ``node``."""
+    from parce_bench.sim.env import SimConfig, scenario_terrain
+    from parce_bench.sim.maps import save_scenario_map
+    from parce_bench.sim.scenarios import scenarios_from_config
+
+    terrain_config = SimConfig().terrain
+    return [
+        save_scenario_map(scenario_terrain(terrain_config, s), s, folder / f"map_{s.name}.png")
+        for s in scenarios_from_config(node)
+    ]
+
+
 def format_summary(summary: dict) -> str:
     names = summary["class_names"]
     splits = summary["splits"]
@@ -87,6 +101,8 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict[str, ImageSet]:
     summary = summarize(splits)
     print(format_summary(summary))
     previews = write_previews(splits, ctx.output_dir)
+    if cfg.get("scenario") is not None:
+        previews += write_scenario_maps(cfg.scenario, ctx.output_dir)
     print(f"Previews: {', '.join(p.name for p in previews)} in {ctx.output_dir}")
     update_results(ctx.output_dir, {"data": summary}, cfg)
     return splits
