@@ -62,7 +62,7 @@ class TerrainConfig:
     """
 
     size_m: float = 80.0
-    resolution: int = 161
+    resolution: int = 121
     texture_size: int = 1024
     craters: int = 14
     crater_radius_m: tuple[float, float] = (4.0, 8.0)
@@ -246,7 +246,6 @@ def _hillshade(height: np.ndarray, cell_m: float, sun: np.ndarray) -> np.ndarray
 
 
 def _classes(
-    config: TerrainConfig,
     x: np.ndarray,
     y: np.ndarray,
     craters: list[Crater],
@@ -346,7 +345,7 @@ def generate_terrain(
     bumpy = rough_fine > bumpy_cut
     bumpy_weight = np.clip((rough_fine - bumpy_cut) * 4.0 + 0.5, 0.0, 1.0)
     macro_fine = _macro_height(x, y, craters, hills, config.crater_depth)
-    classes = _classes(config, x, y, craters, hills, gray, bumpy)
+    classes = _classes(x, y, craters, hills, gray, bumpy)
     texture = _texture(config, rng, macro_fine, classes, bumpy_weight)
 
     # Heightfield-resolution physical surface: macro relief plus roughness on bumpy regolith.
