@@ -69,6 +69,20 @@ def test_reset_is_deterministic_and_seed_moves_the_jittered_start():
     env.close()
 
 
+def test_envs_coexist_in_one_process():
+    first = sim.make_env("astro1", camera_every=5, **SMALL)
+    second = sim.make_env("astro1", camera_every=5, **SMALL)
+    first.reset(seed=1)
+    second.reset(seed=1)
+    for _ in range(10):  # interleaved steps must not leak between the two PyBullet clients
+        a = first.step((0.7, 0.2))[0]
+        b = second.step((0.7, 0.2))[0]
+        np.testing.assert_array_equal(a["state"], b["state"])
+    second.close()
+    assert first.step((0.7, 0.2))[0]["state"][0] > a["state"][0]  # still alive after close
+    first.close()
+
+
 def test_camera_every_renders_only_when_asked():
     env = sim.make_env("astro1", camera_every=3, **SMALL)
     env.reset(seed=0)
