@@ -6,7 +6,7 @@ defaults:
   - estimator: none
   - mapper: none
   - planner: null
-  - scenario: null
+  - scenario: all
   - profile: default
   - override hydra/launcher: parce_joblib
   - _self_
@@ -19,6 +19,11 @@ trials: null
 # torch intra-op threads (written beside every timing); null = 2 for a single run (the
 # reference machine has 2 cores), 1 per job in a -m sweep (one job per core).
 torch_threads: null
+# Your own images instead of the simulator's (ImageFolder layout: ID/<class>/*, OOD/*,
+# optional OOD_masks/*; see parce_bench/datasets.py); null = render them in the simulator.
+data_dir: null
+# Image labels: simulator (exact ground-truth classes) | clusters (features → PCA → k-means).
+data_labels: simulator
 # For task=report: the multirun folder to aggregate.
 sweep_dir: null
 
