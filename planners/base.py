@@ -1,0 +1,267 @@
+"""The sampling planner every built-in planner is: sample, roll out, filter, pick, or back off.
+
+One planning step (:meth:`SamplingPlanner.plan`):
+
+1. draw ``n_paths`` command sequences (:mod:`.sampler`) and roll them out through the
+   dynamics model from the current state;
+2. drop the paths that leave the camera's field of view (:mod:`.projection`);
+3. let the planner's competency rule (:meth:`SamplingPlanner.allowed_paths`) keep some paths,
+   or answer ``None`` — then the rover performs the safe manoeuvre (:mod:`.safe`);
+4. among the kept paths take the earliest to reach the waypoint, else the cheapest
+   (:mod:`.costs`).
+
+:class:`Baseline` keeps every path in view. Subclasses override :meth:`allowed_paths` only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar, Self
+
+import numpy as np
+
+from parce_bench.camera import CameraModel
+from parce_bench.interfaces import NotFittedError, OverallEstimator, Plan, Planner, RegionalMapper
+
+from .competency import (
+    PROBABILISTIC_THRESHOLD,
+    CompetencySource,
+    ModelCompetency,
+    OracleCompetency,
+    smooth_map,
+)
+from .costs import earliest_arrival, path_costs
+from .dynamics import Dynamics, wrap_angle
+from .projection import (
+    footprint_points,
+    in_field_of_view,
+    min_competency_along,
+    to_rover_frame,
+)
+from .safe import safe_manoeuvre, safe_turn_direction
+from .sampler import sample_commands
+
+#: Husky footprint (m), used until the simulator tells the planner the real one.
+DEFAULT_ROVER_LENGTH = 0.99
+DEFAULT_ROVER_WIDTH = 0.67
+
+
+@dataclass
+class SamplingPlannerParams:
+    """Parameters shared by all sampling planners (defaults: the paper's Table of parameters).
+
+    Attributes:
+        n_paths, horizon: sampled command sequences and their length in steps (dt = 0.1 s).
+        v_min, v_max, omega_max: sampling bounds of speed (m/s) and turn rate (rad/s).
+        turn_time: duration (s) of the in-place turn of the "turn then arc" family.
+        heading_weight, x_weight, y_weight: path cost weights.
+        arrival_radius: a path that gets this close (m) to the waypoint wins, earliest first.
+        cmd_time: seconds between replans.
+        alpha, beta: dynamics lag factors (the navigation runner replaces them by a fit).
+        overall_threshold, regional_threshold: competency below these is low; None = 0.8 for
+            probabilistic scores, else calibrated on holdout ID data by the runner.
+        backup_time, safe_turn_time: durations (s) of the safe manoeuvre's two parts.
+        smooth_fraction: average-pooling window of the regional map as a fraction of the
+            image height (the paper: 31 px at 240 px).
+        front_distance: length (m) ahead of the bumper of the region turning planners check.
+        footprint_along, footprint_across: grid of points over the rover's footprint.
+    """
+
+    n_paths: int = 128
+    horizon: int = 60
+    v_min: float = 0.0
+    v_max: float = 0.8
+    omega_max: float = 0.4
+    turn_time: float = 2.0
+    heading_weight: float = 3.0
+    x_weight: float = 1.0
+    y_weight: float = 1.5
+    arrival_radius: float = 0.25
+    cmd_time: float = 2.0
+    alpha: float = 0.26
+    beta: float = 0.35
+    overall_threshold: float | None = None
+    regional_threshold: float | None = None
+    backup_time: float = 1.0
+    safe_turn_time: float = 1.0
+    smooth_fraction: float = 31 / 240
+    front_distance: float = 2.5
+    footprint_along: int = 3
+    footprint_across: int = 5
+
+    def __post_init__(self) -> None:
+        checks = {
+            "n_paths": self.n_paths >= 1,
+            "horizon": self.horizon >= 1,
+            "v_max": self.v_max >= self.v_min,
+            "omega_max": self.omega_max >= 0,
+            "cmd_time": self.cmd_time > 0,
+            "arrival_radius": self.arrival_radius > 0,
+            "smooth_fraction": 0 <= self.smooth_fraction < 1,
+            "front_distance": self.front_distance > 0,
+            "footprint_along": self.footprint_along >= 1,
+            "footprint_across": self.footprint_across >= 1,
+        }
+        bad = [name for name, ok in checks.items() if not ok]
+        if bad:
+            raise ValueError(f"Bad planner parameter(s) {bad}: {self!r}")
+
+
+class SamplingPlanner(Planner):
+    """Sample → roll out → field-of-view filter → competency rule → earliest / cheapest path."""
+
+    Params: ClassVar[type] = SamplingPlannerParams
+
+    def setup(
+        self,
+        *,
+        camera: CameraModel,
+        estimator: OverallEstimator | None = None,
+        mapper: RegionalMapper | None = None,
+        overall_threshold: float | None = None,
+        regional_threshold: float | None = None,
+        oracle: bool = False,
+        dynamics: Dynamics | None = None,
+        rover_length: float = DEFAULT_ROVER_LENGTH,
+        rover_width: float = DEFAULT_ROVER_WIDTH,
+        **context: Any,
+    ) -> Self:
+        """Attach camera, competency and vehicle.
+
+        Args:
+            oracle: take competency from ``observation["unfamiliar_mask"]`` (the simulator's
+                ground truth) instead of ``estimator`` / ``mapper``.
+            dynamics: the model paths are rolled out with (default: ``alpha`` / ``beta``).
+            rover_length, rover_width: the rover's footprint in metres.
+        """
+        p = self.params
+        super().setup(
+            camera=camera,
+            estimator=estimator,
+            mapper=mapper,
+            overall_threshold=_pick(overall_threshold, p.overall_threshold),
+            regional_threshold=_pick(regional_threshold, p.regional_threshold),
+            **context,
+        )
+        self.competency_: CompetencySource = (
+            OracleCompetency() if oracle else ModelCompetency(estimator, mapper)
+        )
+        self.dynamics_ = dynamics or Dynamics(alpha=p.alpha, beta=p.beta)
+        self.rover_length_, self.rover_width_ = rover_length, rover_width
+        self.reset(seed=0)
+        return self
+
+    def reset(self, seed: int) -> Self:
+        """Start a new trial: reseed the sampler and forget the last safe turn."""
+        self.rng_ = np.random.default_rng(seed)
+        self.last_turn_: float | None = None
+        return self
+
+    # --- one planning step ---------------------------------------------------------------
+    def plan(self, observation: dict[str, Any], state: np.ndarray, goal: np.ndarray) -> Plan:
+        if not hasattr(self, "camera_"):
+            raise NotFittedError(f"Call {type(self).__name__}.setup(camera=...) before plan().")
+        state = np.asarray(state, dtype=np.float64)
+        goal = np.asarray(goal, dtype=np.float64)[:2]
+        p = self.params
+        commands, _ = sample_commands(
+            self.rng_,
+            p.n_paths,
+            p.horizon,
+            v_range=(p.v_min, p.v_max),
+            omega_max=p.omega_max,
+            turn_steps=round(p.turn_time / self.dynamics_.dt),
+        )
+        paths = self.dynamics_.rollout(state, commands)
+        in_view = in_field_of_view(self.camera_, to_rover_frame(paths[..., :2], state))
+        info: dict[str, Any] = {"paths": paths, "in_view": in_view}
+        allowed = self.allowed_paths(observation, state, paths, in_view, info)
+        if allowed is None or not allowed.any():
+            return self._safe_response(state, goal, info)
+        info["kept"] = allowed
+        candidates = np.flatnonzero(allowed)
+        arrival = earliest_arrival(paths[candidates], goal, p.arrival_radius)
+        if arrival is not None:  # reach the waypoint as early as possible, then replan
+            local, step = arrival
+            end = max(step, 1)
+        else:
+            costs = path_costs(paths[candidates], goal, p.heading_weight, p.x_weight, p.y_weight)
+            local, end = int(np.argmin(costs)), p.horizon
+        chosen = int(candidates[local])
+        info["chosen"] = chosen
+        self.last_turn_ = None
+        return Plan(states=paths[chosen, : end + 1], commands=commands[chosen, :end], info=info)
+
+    def allowed_paths(
+        self,
+        observation: dict[str, Any],
+        state: np.ndarray,
+        paths: np.ndarray,
+        in_view: np.ndarray,
+        info: dict[str, Any],
+    ) -> np.ndarray | None:
+        """Paths ``(N,)`` the competency rule allows, or None for the safe manoeuvre.
+
+        Record what was computed (``overall``, ``map``, ``min_competency``) in ``info``.
+        """
+        return in_view if in_view.any() else np.ones(len(paths), dtype=bool)
+
+    # --- helpers for the competency rules ------------------------------------------------
+    def overall_competency(self, observation: dict[str, Any], info: dict[str, Any]) -> float:
+        value = self.competency_.overall(observation)
+        info["overall"] = value
+        return value
+
+    def competency_map(self, observation: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
+        """The regional map, smoothed with the navigation's average pooling."""
+        raw = self.competency_.regional(observation)
+        kernel = int(round(self.params.smooth_fraction * raw.shape[0])) | 1  # odd window
+        smoothed = smooth_map(raw, kernel)
+        info["map"] = smoothed
+        return smoothed
+
+    def overall_is_low(self, observation: dict[str, Any], info: dict[str, Any]) -> bool:
+        return self.overall_competency(observation, info) < self.overall_threshold_
+
+    def footprint_competency(
+        self, competency_map: np.ndarray, state: np.ndarray, paths: np.ndarray
+    ) -> np.ndarray:
+        """Minimum map value under each path's footprint ``(N,)``."""
+        points = footprint_points(
+            paths,
+            state,
+            self.rover_length_,
+            self.rover_width_,
+            self.params.footprint_along,
+            self.params.footprint_across,
+        )
+        return min_competency_along(self.camera_, competency_map, points)
+
+    def _safe_response(self, state: np.ndarray, goal: np.ndarray, info: dict[str, Any]) -> Plan:
+        bearing = wrap_angle(np.arctan2(goal[1] - state[1], goal[0] - state[0]) - state[2])
+        direction = safe_turn_direction(
+            info.get("map"), self.regional_threshold_, self.last_turn_, float(np.sign(bearing))
+        )
+        self.last_turn_ = direction
+        plan = safe_manoeuvre(
+            state,
+            self.dynamics_,
+            direction,
+            top_speed=self.params.v_max,
+            turn_rate=self.params.omega_max,
+            backup_time=self.params.backup_time,
+            turn_time=self.params.safe_turn_time,
+        )
+        plan.info.update(info)
+        return plan
+
+
+def _pick(given: float | None, configured: float | None) -> float:
+    """The threshold handed to setup, else the configured one, else the paper's 0.8."""
+    if given is not None:
+        return float(given)
+    return float(configured) if configured is not None else PROBABILISTIC_THRESHOLD
+
+
+class Baseline(SamplingPlanner):
+    """No competency awareness: the cheapest path in view."""

@@ -1,0 +1,118 @@
+"""Paths and rover footprints in the camera image, through the shared :class:`CameraModel`.
+
+Sampled paths live in the world frame; the camera sees them from the rover's current pose.
+:func:`to_rover_frame` moves them into the rover ground frame (x forward, y left), where
+``CameraModel.project_ground_points`` uses the very intrinsics and extrinsics the simulator
+renders with. A footprint is a grid of points over the rover's real length × width at each
+pose of the path (the reference projected a 0.3 × 0.4 m box with fixed pixel offsets and
+zipped separately-filtered left/right corners, which misaligned them).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from parce_bench.camera import CameraModel
+
+
+def to_rover_frame(xy: np.ndarray, state: np.ndarray) -> np.ndarray:
+    """World points ``(..., 2)`` → the ground frame of a rover at ``state`` [x, y, θ, ...]."""
+    cos, sin = np.cos(state[2]), np.sin(state[2])
+    rel = np.asarray(xy, dtype=np.float64) - np.asarray(state[:2], dtype=np.float64)
+    forward = cos * rel[..., 0] + sin * rel[..., 1]
+    left = -sin * rel[..., 0] + cos * rel[..., 1]
+    return np.stack([forward, left], axis=-1)
+
+
+def footprint_points(
+    paths: np.ndarray,
+    state: np.ndarray,
+    length: float,
+    width: float,
+    n_along: int = 3,
+    n_across: int = 5,
+) -> np.ndarray:
+    """Grid points covering the rover's footprint at every pose, in the current rover frame.
+
+    Args:
+        paths: world-frame states ``(N, K + 1, 5)``.
+        state: the rover's current state (the frame the camera sees from).
+        length, width: the rover's footprint in metres.
+        n_along, n_across: grid points along and across the rover.
+
+    Returns:
+        ``(N, K + 1, n_along · n_across, 2)`` (forward, left) points.
+    """
+    along, across = np.meshgrid(
+        np.linspace(-length / 2, length / 2, n_along),
+        np.linspace(-width / 2, width / 2, n_across),
+        indexing="ij",
+    )
+    offsets = np.stack([along.ravel(), across.ravel()], axis=-1)  # (M, 2) in the pose frame
+    theta = paths[..., 2:3]
+    cos, sin = np.cos(theta), np.sin(theta)
+    world = np.stack(
+        [
+            paths[..., 0:1] + cos * offsets[:, 0] - sin * offsets[:, 1],
+            paths[..., 1:2] + sin * offsets[:, 0] + cos * offsets[:, 1],
+        ],
+        axis=-1,
+    )
+    return to_rover_frame(world, state)
+
+
+def in_field_of_view(camera: CameraModel, points: np.ndarray) -> np.ndarray:
+    """Whether each path's points ``(N, K + 1, 2)`` (rover frame) stay in the camera's view.
+
+    A path leaves the view when a point in front of the camera projects left or right of the
+    image. Points below the image's bottom edge (the ground just ahead of the bumper, which
+    the mast camera cannot see) or behind the camera (under the rover) do not count.
+    """
+    uv, in_front = camera.project_ground_points(points)
+    sideways = (uv[..., 0] < 0) | (uv[..., 0] >= camera.width)
+    return ~np.any(in_front & sideways, axis=-1)
+
+
+def min_competency_along(
+    camera: CameraModel, competency_map: np.ndarray, points: np.ndarray
+) -> np.ndarray:
+    """Minimum map value under each path's footprint points ``(N, ..., 2)`` → ``(N,)``.
+
+    Only points that fall inside the image count (the strip just ahead of the bumper, below
+    the image, was in view on earlier frames). A path of which the camera sees no point at
+    all — it stays under the rover, e.g. turning in place — gets 0: nothing shows it is safe.
+    """
+    uv, in_front = camera.project_ground_points(points)
+    visible = in_front & camera.in_image(uv)
+    cols = np.clip(uv[..., 0].astype(np.int64), 0, camera.width - 1)
+    rows = np.clip(uv[..., 1].astype(np.int64), 0, camera.height - 1)
+    values = np.where(visible, competency_map[rows, cols], np.inf).reshape(len(uv), -1)
+    minimum = values.min(axis=1)
+    return np.where(np.isfinite(minimum), minimum, 0.0)
+
+
+def ground_under_pixels(camera: CameraModel) -> tuple[np.ndarray, np.ndarray]:
+    """Flat-ground (forward, left) point seen by each pixel ``(H, W, 2)`` and a sees-ground mask."""
+    rays = camera.pixel_rays()
+    down = rays[..., 2] < -1e-9
+    distance = np.where(down, -camera.mount_up / np.where(down, rays[..., 2], -1.0), 0.0)
+    ground = camera.mount[:2] + rays[..., :2] * distance[..., None]
+    return ground, down
+
+
+def front_region_mask(
+    camera: CameraModel, length: float, width: float, distance: float
+) -> np.ndarray:
+    """Pixels ``(H, W)`` showing the rover's footprint swept straight ahead for ``distance`` m.
+
+    The region starts at the rover's front bumper (``length / 2`` ahead of its centre) and is
+    the rover's width wide; the visible part begins where the camera first sees the ground.
+    """
+    ground, down = ground_under_pixels(camera)
+    forward, left = ground[..., 0], ground[..., 1]
+    return (
+        down
+        & (forward >= length / 2)
+        & (forward <= length / 2 + distance)
+        & (np.abs(left) <= width / 2)
+    )

@@ -1,0 +1,41 @@
+"""Trajectory planners: keep only paths whose whole footprint crosses competent ground.
+
+Each path's footprint (the rover's real length × width at every pose) is projected into the
+regional map; paths whose minimum competency is below the threshold are dropped, and the
+cheapest survivor is taken. When none survives the rover performs the safe manoeuvre.
+
+* ``trajectory_regional``: always filters by the map.
+* ``trajectory_both``: filters only when the overall competency is low (otherwise baseline).
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+
+from .base import SamplingPlanner
+
+
+class TrajectoryRegional(SamplingPlanner):
+    """Drop the paths whose footprint meets low regional competency."""
+
+    uses_regional: ClassVar[bool] = True
+
+    def allowed_paths(self, observation, state, paths, in_view, info) -> np.ndarray | None:
+        competency_map = self.competency_map(observation, info)
+        minimum = self.footprint_competency(competency_map, state, paths)
+        info["min_competency"] = minimum
+        allowed = in_view & (minimum >= self.regional_threshold_)
+        return allowed if allowed.any() else None
+
+
+class TrajectoryBoth(TrajectoryRegional):
+    """Like ``trajectory_regional``, but only when the overall competency is low."""
+
+    uses_overall: ClassVar[bool] = True
+
+    def allowed_paths(self, observation, state, paths, in_view, info) -> np.ndarray | None:
+        if self.overall_is_low(observation, info):
+            return super().allowed_paths(observation, state, paths, in_view, info)
+        return SamplingPlanner.allowed_paths(self, observation, state, paths, in_view, info)

@@ -1,0 +1,214 @@
+"""Planner building blocks on the dynamics model and the shared camera (no simulator)."""
+
+import numpy as np
+import pytest
+
+from parce_bench.camera import CameraModel
+from parce_bench.planners.competency import calibrate_threshold, smooth_map
+from parce_bench.planners.costs import earliest_arrival, path_costs
+from parce_bench.planners.dynamics import Dynamics, wrap_angle
+from parce_bench.planners.dynamics_fit import DrivingData, fit_dynamics
+from parce_bench.planners.lqr import LQRTracker
+from parce_bench.planners.projection import (
+    footprint_points,
+    front_region_mask,
+    in_field_of_view,
+    min_competency_along,
+    to_rover_frame,
+)
+from parce_bench.planners.safe import LEFT, RIGHT, safe_turn_direction
+from parce_bench.planners.sampler import sample_commands
+from parce_bench.registry import planners
+
+PLANNERS = [
+    "baseline",
+    "turning_overall",
+    "turning_regional",
+    "turning_both",
+    "trajectory_regional",
+    "trajectory_both",
+]
+
+
+def test_rollout_matches_stepping_the_model():
+    dynamics = Dynamics(alpha=0.3, beta=0.4)
+    commands = np.random.default_rng(1).uniform(-0.4, 0.8, size=(5, 25, 2))
+    start = np.array([1.0, -2.0, 0.5, 0.2, -0.1])
+    rolled = dynamics.rollout(start, commands)
+    state = np.tile(start, (5, 1))
+    for k in range(25):
+        state = dynamics.step(state, commands[:, k])
+        np.testing.assert_allclose(rolled[:, k + 1], state, atol=1e-12)
+
+
+def test_fit_recovers_lag_factors_with_signed_speeds():
+    truth = Dynamics(alpha=0.31, beta=0.42)
+    rng = np.random.default_rng(0)
+    states = rng.normal(size=(400, 5))
+    commands = rng.uniform([-0.4, -0.4], [0.8, 0.4], size=(400, 2))  # backing up included
+    next_states = truth.step(states, commands) + rng.normal(0, 1e-3, size=(400, 5))
+    fit = fit_dynamics(DrivingData(states, commands, next_states))
+    assert fit.alpha == pytest.approx(0.31, abs=0.005)
+    assert fit.beta == pytest.approx(0.42, abs=0.005)
+    assert fit.rmse_v < 2e-3 and fit.transitions == 400
+    with pytest.raises(ValueError, match="at least 10"):
+        fit_dynamics(DrivingData(states[:3], commands[:3], next_states[:3]))
+
+
+def test_sampler_shapes_bounds_and_families():
+    commands, family = sample_commands(np.random.default_rng(0), 300, 60, turn_steps=20)
+    assert commands.shape == (300, 60, 2) and family.shape == (300,)
+    assert commands[..., 0].min() >= 0.0 and commands[..., 0].max() <= 0.8
+    assert np.abs(commands[..., 1]).max() <= 0.4
+    assert set(np.unique(family)) == {0, 1, 2}
+    straight, arc, turn = (commands[family == f] for f in range(3))
+    assert np.all(straight[..., 1] == 0) and np.all(straight[:, :, 0] == straight[:, :1, 0])
+    assert np.all(arc[:, :, 1] == arc[:, :1, 1])
+    assert np.all(turn[:, :20, 0] == 0) and np.all(np.abs(turn[:, :20, 1]) == 0.4)
+    # after the in-place turn the arc bends the other way
+    assert np.all(np.sign(turn[:, 20:, 1]) * np.sign(turn[:, :1, 1]) <= 0)
+
+
+def test_cost_prefers_paths_toward_the_goal_and_earliest_arrival():
+    dynamics = Dynamics()
+    commands = np.zeros((3, 60, 2))
+    commands[:, :, 0] = [[0.8], [0.4], [0.8]]
+    commands[2, :, 1] = 0.4
+    paths = dynamics.rollout(np.zeros(5), commands)
+    goal = np.array([10.0, 0.0])
+    assert np.argmin(path_costs(paths, goal)) == 0
+    near_goal = paths[1, 30, :2]
+    index, step = earliest_arrival(paths, near_goal, radius=0.25)
+    assert index == 0 and step < 30  # the faster straight path gets there first
+    assert earliest_arrival(paths, np.array([50.0, 50.0])) is None
+    assert wrap_angle(3 * np.pi) == pytest.approx(-np.pi)
+
+
+def test_lqr_tracks_a_reference_on_the_dynamics_model():
+    dynamics = Dynamics()
+    commands = np.zeros((60, 2))
+    commands[:, 0], commands[:, 1] = 0.6, 0.25
+    reference = dynamics.rollout(np.zeros(5), commands[None])[0]
+    tracker = LQRTracker(dynamics).reset(reference, commands)
+    start = np.array([0.3, -0.4, 0.4, 0.0, 0.0])
+    closed, open_loop = start.copy(), start.copy()
+    for k in range(60):
+        closed = dynamics.step(closed, tracker.command(k, closed))
+        open_loop = dynamics.step(open_loop, commands[k])
+    closed_error = np.hypot(*(closed[:2] - reference[-1, :2]))
+    open_error = np.hypot(*(open_loop[:2] - reference[-1, :2]))
+    assert closed_error < 0.1 < open_error
+    # heading error is wrapped: θ = π − 0.05 tracking θ = −π + 0.05 turns by 0.1 rad, not 2π
+    wrapped = np.zeros((11, 5))
+    wrapped[:, 2] = -np.pi + 0.05
+    tracker.reset(wrapped, np.zeros((10, 2)))
+    assert tracker.command(0, np.array([0, 0, np.pi - 0.05, 0, 0]))[1] > 0  # a small left turn
+    assert abs(tracker.command(0, np.array([0, 0, np.pi - 0.05, 0, 0]))[1]) < 0.4
+
+
+def test_point_straight_ahead_projects_into_the_centre_column():
+    camera = CameraModel(width=128, height=96)
+    uv, in_front = camera.project_ground_points(np.array([[3.0, 0.0], [5.0, 0.0]]))
+    assert in_front.all() and np.allclose(uv[:, 0], camera.width / 2)
+    assert camera.height / 2 < uv[0, 1] < camera.height  # below the horizon, nearer = lower
+    assert uv[1, 1] < uv[0, 1]
+    left_uv, _ = camera.project_ground_points(np.array([[3.0, 0.5]]))
+    assert left_uv[0, 0] < camera.width / 2  # the rover's left is the image's left
+
+
+def test_field_of_view_and_footprint_competency():
+    camera = CameraModel(width=64, height=48)
+    dynamics = Dynamics()
+    commands = np.zeros((2, 60, 2))
+    commands[:, :, 0] = 0.8
+    commands[1, :, 1] = 0.4  # a tight arc leaves the view sideways
+    state = np.array([2.0, 1.0, 0.7, 0.0, 0.0])
+    paths = dynamics.rollout(state, commands)
+    in_view = in_field_of_view(camera, to_rover_frame(paths[..., :2], state))
+    assert in_view.tolist() == [True, False]
+    # a low block of pixels on the centre column, ahead on the straight path
+    competency = np.ones((48, 64))
+    row = int(camera.project_ground_points(np.array([[2.5, 0.0]]))[0][0, 1])
+    competency[row - 1 : row + 2, 30:34] = 0.1
+    points = footprint_points(paths, state, length=0.99, width=0.67)
+    assert points.shape == (2, 61, 15, 2)
+    minimum = min_competency_along(camera, competency, points)
+    assert minimum[0] == pytest.approx(0.1)
+    front = front_region_mask(camera, 0.99, 0.67, 2.5)
+    assert front[row, 32] and not front[row, 0] and not front[:10].any()
+
+
+def test_thresholds_and_smoothing():
+    scores = np.linspace(0.0, 1.0, 101)
+    assert calibrate_threshold(scores, share=0.95) == pytest.approx(0.05)
+    with pytest.raises(ValueError, match="share"):
+        calibrate_threshold(scores, share=1.5)
+    block = np.ones((20, 20))
+    block[:, :2] = 0.0
+    smoothed = smooth_map(block, 5)
+    assert smoothed.shape == block.shape and smoothed[10, 2] < 1.0 and smoothed[10, 19] == 1.0
+    assert smoothed[0, 19] == 1.0  # borders are not darkened by zero padding
+
+
+def test_safe_turn_goes_to_the_competent_side_and_handles_an_all_low_map():
+    left_ok = np.zeros((10, 10))
+    left_ok[:, :5] = 1.0
+    assert safe_turn_direction(left_ok, 0.8, None, goal_side=-1) == LEFT
+    assert safe_turn_direction(left_ok[:, ::-1], 0.8, None, goal_side=1) == RIGHT
+    all_low = np.zeros((10, 10))
+    assert safe_turn_direction(all_low, 0.8, None, goal_side=1) == LEFT
+    assert safe_turn_direction(all_low, 0.8, None, goal_side=-1) == RIGHT
+    assert safe_turn_direction(all_low, 0.8, previous=LEFT, goal_side=-1) == LEFT
+
+
+def _observation(camera, unfamiliar):
+    image = np.zeros((camera.height, camera.width, 3), dtype=np.uint8)
+    return {"image": image, "unfamiliar_mask": np.full(image.shape[:2], unfamiliar)}
+
+
+@pytest.mark.parametrize("name", PLANNERS[1:])
+def test_a_planner_given_an_all_low_map_returns_the_safe_manoeuvre(name):
+    camera = CameraModel(width=64, height=48)
+    planner = planners.create(name).setup(camera=camera, oracle=True)
+    state = np.array([0.0, 0.0, 0.0, 0.3, 0.0])
+    plan = planner.plan(_observation(camera, True), state, np.array([10.0, 0.0]))
+    assert plan.safe_response
+    assert plan.commands.shape == (20, 2)
+    np.testing.assert_allclose(plan.commands[:10], [[-0.4, 0.0]] * 10)  # back up, half speed
+    assert np.all(plan.commands[10:, 0] == 0) and np.all(np.abs(plan.commands[10:, 1]) == 0.4)
+
+
+@pytest.mark.parametrize("name", PLANNERS)
+def test_every_planner_drives_toward_the_goal_when_competent(name):
+    camera = CameraModel(width=64, height=48)
+    planner = planners.create(name, n_paths=64).setup(camera=camera, oracle=True)
+    state = np.array([0.0, 0.0, 0.0, 0.0, 0.0])
+    plan = planner.plan(_observation(camera, False), state, np.array([8.0, 0.0]))
+    assert not plan.safe_response
+    assert plan.states.shape == (61, 5) and plan.commands.shape == (60, 2)
+    assert plan.states[-1, 0] > 2.0 and abs(plan.states[-1, 1]) < 1.0
+    assert plan.info["kept"].sum() >= 1 and plan.info["in_view"][plan.info["chosen"]]
+
+
+def test_trajectory_planner_avoids_a_low_block_ahead():
+    camera = CameraModel(width=64, height=48)
+    planner = planners.create("trajectory_regional", n_paths=256).setup(camera=camera, oracle=True)
+    observation = _observation(camera, False)
+    observation["unfamiliar_mask"][22:32, 26:38] = True  # an obstacle 2.5 – 3.5 m ahead
+    plan = planner.plan(observation, np.zeros(5), np.array([8.0, 0.0]))
+    assert not plan.safe_response
+    kept = plan.info["kept"]
+    assert 0 < kept.sum() < kept.size
+    assert plan.info["min_competency"][plan.info["chosen"]] >= 0.8
+    paths = plan.info["paths"]
+    through = (paths[:, -1, 0] > 4.0) & (np.abs(paths[:, :, 1]).max(axis=1) < 0.3)
+    assert through.any() and not kept[through].any()  # driving through it is ruled out
+
+
+def test_planner_parameters_are_checked_and_setup_is_required():
+    with pytest.raises(ValueError, match="n_paths"):
+        planners.create("baseline", n_paths=0)
+    with pytest.raises(TypeError, match="no parameter"):
+        planners.create("baseline", n_path=3)
+    with pytest.raises(Exception, match="setup"):
+        planners.create("baseline").plan({}, np.zeros(5), np.zeros(2))
