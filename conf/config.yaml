@@ -5,7 +5,7 @@
 defaults:
   - estimator: none
   - mapper: none
-  - planner: null
+  - planner: trajectory_both
   - scenario: null
   - profile: default
   - override hydra/launcher: joblib
@@ -18,6 +18,17 @@ seed: 0
 trials: null
 # torch intra-op threads (written beside every timing); null leaves torch's default.
 torch_threads: 2
+# task=navigate (parce_bench.navigation.NavigationConfig): oracle = competency from the
+# simulator's exact unfamiliar-pixel mask; threshold_share calibrates non-probabilistic scores.
+navigation:
+  oracle: false
+  threshold_share: 0.95
+  fit_dynamics: true
+  fit_steps: 1500
+  resume: true
+  gif: true
+  gif_frames: 40
+  plots: true
 # For task=report: the multirun folder to aggregate.
 sweep_dir: null
 

@@ -86,6 +86,8 @@ def collect_driving_data(
         if info.get("rollover", False):  # a rolled rover's speeds do not follow the model
             observation, _ = env.reset(seed=int(rng.integers(1 << 31)))
             continue
+        if info.get("collision", False):  # pushing against an obstacle: not free driving
+            continue
         states.append(state)
         commands.append(np.asarray(command, dtype=np.float64))
         next_states.append(np.asarray(observation["state"], dtype=np.float64))

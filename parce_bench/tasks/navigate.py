@@ -1,11 +1,212 @@
-"""``task=navigate`` — not built yet (issue #5)."""
+"""``task=navigate``: navigation trials of one planner over the chosen scenarios.
+
+``python -m parce_bench task=navigate planner=trajectory_both scenario=all trials=10``
+writes into the run folder: ``trials.jsonl`` (one line per trial; finished trials are skipped
+on a rerun), ``results.json`` (section ``navigation``), the paper's navigation table over all
+scenarios and one per scenario (``navigation*.{md,csv,tex}``), a top-down trajectory plot per
+scenario and a GIF of the first trial's planning.
+"""
 
 from __future__ import annotations
 
-from omegaconf import DictConfig
+import logging
+from typing import Any
 
-from parce_bench.tasks import NotBuiltError
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+from tqdm import tqdm
+
+from parce_bench.cache import config_hash
+from parce_bench.config import ConfigError, to_dataclass
+from parce_bench.navigation import (
+    NavigationConfig,
+    TrialLog,
+    fitted_dynamics,
+    navigation_section,
+    navigation_table,
+    planner_name,
+    run_trial,
+)
+from parce_bench.navigation_plots import plot_trajectories, scene_of, write_planning_gif
+from parce_bench.planners.competency import PROBABILISTIC_THRESHOLD, calibrate_threshold
+from parce_bench.registry import estimators, mappers, planners
+from parce_bench.results import read_results, update_results
+from parce_bench.sim import make_env, scenarios_from_config
+
+log = logging.getLogger("parce_bench")
+
+#: Steps between automatic camera frames: never — the runner renders when it replans.
+NO_AUTOMATIC_FRAMES = 10**9
 
 
-def run(cfg: DictConfig, ctx: object) -> None:
-    raise NotBuiltError("task=navigate is not built yet (tracked in issue #5).")
+def plugin_params(node: Any, registry: Any, group: str) -> tuple[str, Any]:
+    """(name, Params) of the plugin a config node selects."""
+    if node is None:
+        raise ConfigError(f"No {group} chosen; pick one of {registry.names()} ({group}=<name>).")
+    data = OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) else node
+    data = dict(data)
+    name = str(data.pop("name"))
+    cls = registry.get(name)
+    return name, to_dataclass(data, cls.Params, group)
+
+
+def make_planner(cfg: DictConfig) -> Any:
+    name, params = plugin_params(cfg.get("planner"), planners, "planner")
+    planner = planners.get(name)(params)
+    planner.registry_name_ = name
+    return planner
+
+
+def perception(cfg: DictConfig, ctx: Any, planner: Any, nav: NavigationConfig) -> dict[str, Any]:
+    """The estimator and mapper the planner uses, fitted, and the holdout ID images."""
+    if nav.oracle:
+        return {"estimator": None, "mapper": None, "holdout": None}
+    e_name, e_params = plugin_params(cfg.get("estimator"), estimators, "estimator")
+    m_name, m_params = plugin_params(cfg.get("mapper"), mappers, "mapper")
+    e_cls, m_cls = estimators.get(e_name), mappers.get(m_name)
+    if not (e_cls.requires_fit or m_cls.requires_fit):
+        return {"estimator": e_cls(e_params), "mapper": m_cls(m_params), "holdout": None}
+    from parce_bench.perception import prepare_perception
+
+    prepared = prepare_perception(cfg, ctx)
+    return {
+        "estimator": prepared.estimator,
+        "mapper": prepared.mapper,
+        "holdout": prepared.splits["holdout"].images,
+    }
+
+
+def thresholds(planner: Any, parts: dict[str, Any], nav: NavigationConfig) -> dict[str, Any]:
+    """Thresholds the planner uses, and where each came from (recorded in results.json)."""
+    out: dict[str, Any] = {}
+    for kind, configured, plugin, used in (
+        ("overall", planner.params.overall_threshold, parts["estimator"], planner.uses_overall),
+        ("regional", planner.params.regional_threshold, parts["mapper"], planner.uses_regional),
+    ):
+        if configured is not None:
+            out[kind], out[f"{kind}_source"] = float(configured), "configured"
+        elif plugin is None or plugin.probabilistic or not used:
+            source = "oracle" if nav.oracle else "probabilistic"
+            out[kind], out[f"{kind}_source"] = PROBABILISTIC_THRESHOLD, source
+        else:
+            holdout = parts["holdout"]
+            if kind == "overall":
+                scores = plugin.score(holdout)
+            else:
+                kernel = int(round(planner.params.smooth_fraction * holdout.shape[1])) | 1
+                from parce_bench.planners.competency import smooth_map
+
+                scores = np.stack([smooth_map(m, kernel) for m in plugin.map(holdout)])
+            out[kind] = calibrate_threshold(scores, nav.threshold_share)
+            out[f"{kind}_source"] = f"calibrated: {nav.threshold_share:.0%} of holdout ID exceed"
+    return out
+
+
+def run(cfg: DictConfig, ctx: Any) -> dict[str, Any]:
+    nav = to_dataclass(cfg.get("navigation"), NavigationConfig, "navigation")
+    planner = make_planner(cfg)
+    name = planner_name(planner)
+    scenarios = scenarios_from_config(cfg.get("scenario") or "all")
+    trials = int(cfg.trials) if cfg.get("trials") is not None else ctx.profile.trials
+    if trials < 1:
+        raise ConfigError(f"trials must be ≥ 1, got {trials}.")
+    sim_options = {
+        "image_height": ctx.profile.image_height,
+        "image_width": ctx.profile.image_width,
+    }
+    parts = perception(cfg, ctx, planner, nav)
+    used = thresholds(planner, parts, nav)
+    dynamics_fit = None
+    if nav.fit_dynamics:
+        dynamics_fit = fitted_dynamics(
+            ctx.cache,
+            lambda: make_env(scenarios[0], camera_every=NO_AUTOMATIC_FRAMES, **sim_options),
+            {"scenario": scenarios[0].name, **sim_options},
+            nav.fit_steps,
+            seed=int(cfg.seed),
+        )
+        log.info("dynamics fit: %s", dynamics_fit.as_dict())
+    setup_key = config_hash(
+        {
+            "planner": {"name": name, **OmegaConf.to_container(cfg.planner, resolve=True)},
+            "estimator": None if nav.oracle else OmegaConf.to_container(cfg.estimator),
+            "mapper": None if nav.oracle else OmegaConf.to_container(cfg.mapper),
+            "oracle": nav.oracle,
+            "thresholds": used,
+            "dynamics": dynamics_fit.as_dict() if dynamics_fit else None,
+            "sim": sim_options,
+        }
+    )
+
+    trial_log = TrialLog(ctx.output_dir)
+    done = {
+        (t.scenario, t.seed) for t in trial_log.read() if t.key == setup_key and t.planner == name
+    }
+    if not nav.resume:
+        done = set()
+    frames: list | None = [] if nav.gif else None
+    progress = tqdm(total=len(scenarios) * trials, desc=f"navigate {name}", unit="trial")
+    for index, scenario in enumerate(scenarios):
+        env = make_env(scenario, camera_every=NO_AUTOMATIC_FRAMES, **sim_options)
+        sim = env.unwrapped
+        planner.setup(
+            camera=sim.camera,
+            estimator=parts["estimator"],
+            mapper=parts["mapper"],
+            overall_threshold=used["overall"],
+            regional_threshold=used["regional"],
+            oracle=nav.oracle,
+            dynamics=dynamics_fit.dynamics if dynamics_fit else None,
+            rover_length=sim.rover_length,
+            rover_width=sim.rover_width,
+        )
+        for trial in range(trials):
+            seed = int(cfg.seed) + trial
+            if (scenario.name, seed) in done:
+                progress.update()
+                continue
+            record = frames if (frames is not None and index == 0 and trial == 0) else None
+            result = run_trial(env, planner, scenario.name, seed, key=setup_key, record=record)
+            trial_log.append(result)
+            progress.update()
+            progress.set_postfix(last=f"{scenario.name}:{result.outcome}")
+            if record is not None:
+                gif = ctx.output_dir / f"planning_{name}_{scenario.name}.gif"
+                write_planning_gif(gif, frames[: nav.gif_frames], sim.camera)
+                frames = None
+        if nav.plots:
+            everyone = [t for t in trial_log.read() if t.scenario == scenario.name]
+            by_planner: dict[str, list] = {}
+            for t in everyone:
+                by_planner.setdefault(t.planner, []).append(t)
+            plot_trajectories(
+                ctx.output_dir / f"trajectories_{scenario.name}.png", scene_of(sim), by_planner
+            )
+        env.close()
+    progress.close()
+
+    mine = [t for t in trial_log.read() if t.key == setup_key and t.planner == name]
+    mine = [t for t in mine if t.scenario in {s.name for s in scenarios}]
+    entry = navigation_section(mine)[name]
+    wall = sum(t.wall_seconds for t in mine)
+    entry.update(
+        {
+            "thresholds": used,
+            "dynamics": dynamics_fit.as_dict() if dynamics_fit else None,
+            "estimator": None if nav.oracle else str(cfg.estimator.name),
+            "mapper": None if nav.oracle else str(cfg.mapper.name),
+            "oracle": nav.oracle,
+            "real_time_factor": sum(t.navigation_time for t in mine) / wall if wall else None,
+            "torch_threads": int(__import__("torch").get_num_threads()),
+        }
+    )
+    update_results(ctx.output_dir, {"navigation": {name: entry}}, cfg)
+    section = read_results(ctx.output_dir)["navigation"]
+    table = navigation_table(section, "Navigation results, all scenarios")
+    table.write(ctx.output_dir, "navigation")
+    for scenario in scenarios:
+        navigation_table(section, f"Navigation results, {scenario.name}", scenario.name).write(
+            ctx.output_dir, f"navigation_{scenario.name}"
+        )
+    print(table.to_markdown())
+    return entry

@@ -1,0 +1,162 @@
+"""Pictures of navigation: trajectories over the scenario map, and a replay of planning.
+
+* :func:`plot_trajectories`: top-down view of a scenario — terrain classes, obstacle
+  footprints, start and waypoints — with every trial's path, one panel per planner.
+* :func:`write_planning_gif`: one frame per replan, like the paper's planning figure: camera
+  frame, competency map, the sampled paths coloured by their minimum competency, and the
+  paths the planner kept with the chosen one highlighted.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import imageio.v2 as imageio  # noqa: E402
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import Polygon  # noqa: E402
+
+from parce_bench.camera import CameraModel  # noqa: E402
+from parce_bench.planners.projection import to_rover_frame  # noqa: E402
+
+if TYPE_CHECKING:
+    from parce_bench.navigation import PlanningFrame, TrialResult
+
+
+@dataclass
+class Scene:
+    """What a top-down plot shows of a scenario.
+
+    Attributes:
+        name: scenario name.
+        extent: (x_min, x_max, y_min, y_max) of the map in metres.
+        background: the terrain's surface colours ``(rows, cols, 3)``, row 0 at y_min.
+        obstacles: ground footprints ``(k, 2)`` of the unfamiliar objects.
+        start: (x, y); waypoints: ``(n, 2)``; goal_radius: waypoint radius (m).
+    """
+
+    name: str
+    extent: tuple[float, float, float, float]
+    start: tuple[float, float]
+    waypoints: np.ndarray
+    goal_radius: float
+    obstacles: list[np.ndarray] = field(default_factory=list)
+    background: np.ndarray | None = None
+
+
+def scene_of(sim: Any) -> Scene:
+    """The :class:`Scene` of a simulator env (``env.unwrapped``)."""
+    scenario = sim.scenario
+    return Scene(
+        name=scenario.name,
+        extent=sim.terrain.extent,
+        start=tuple(scenario.start[:2]),
+        waypoints=np.asarray(scenario.waypoints, dtype=np.float64),
+        goal_radius=scenario.goal_radius,
+        obstacles=list(sim.obstacle_footprints),
+        background=sim.terrain.texture,
+    )
+
+
+OUTCOME_COLOURS = {"success": "tab:green", "timeout": "tab:orange", "rollover": "tab:purple"}
+
+
+def plot_trajectories(
+    path: str | Path, scene: Scene, trials_by_planner: dict[str, list[TrialResult]]
+) -> Path:
+    """One panel per planner: the scene and every trial's trajectory, coloured by outcome."""
+    names = sorted(trials_by_planner)
+    fig, axes = plt.subplots(1, len(names), figsize=(4.5 * len(names), 4.5), squeeze=False)
+    points = np.concatenate(
+        [np.asarray(t.trajectory) for trials in trials_by_planner.values() for t in trials]
+        + [scene.waypoints, np.asarray([scene.start])]
+    )
+    lo, hi = points.min(axis=0) - 3.0, points.max(axis=0) + 3.0
+    for ax, name in zip(axes[0], names, strict=True):
+        if scene.background is not None:
+            ax.imshow(scene.background, extent=scene.extent, origin="lower", alpha=0.7)
+        for footprint in scene.obstacles:
+            ax.add_patch(Polygon(footprint, closed=True, color="tab:red", alpha=0.8))
+        for trial in trials_by_planner[name]:
+            xy = np.asarray(trial.trajectory)
+            colour = OUTCOME_COLOURS.get(trial.outcome, "k")
+            ax.plot(xy[:, 0], xy[:, 1], color=colour, lw=1.2, alpha=0.8)
+            if trial.collision:
+                ax.plot(*xy[-1], marker="x", color="tab:red")
+        for i, (x, y) in enumerate(scene.waypoints):
+            ax.add_patch(plt.Circle((x, y), scene.goal_radius, fill=False, color="tab:blue"))
+            ax.annotate(str(i + 1), (x, y), color="tab:blue", ha="center", va="center")
+        ax.plot(*scene.start, marker="o", color="k")
+        ax.set(xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]), aspect="equal", xlabel="x (m)")
+        n_success = sum(t.success for t in trials_by_planner[name])
+        n_collision = sum(t.collision for t in trials_by_planner[name])
+        total = len(trials_by_planner[name])
+        ax.set_title(f"{name}\n{n_success}/{total} success, {n_collision}/{total} collided")
+    axes[0][0].set_ylabel("y (m)")
+    fig.suptitle(f"{scene.name} (green: success, orange: timeout, x: collided)", fontsize=10)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def _paths_in_image(camera: CameraModel, frame: PlanningFrame) -> tuple[np.ndarray, np.ndarray]:
+    """Pixel coordinates ``(N, K + 1, 2)`` of the sampled paths and which points are visible."""
+    paths = frame.plan.info["paths"]
+    uv, in_front = camera.project_ground_points(to_rover_frame(paths[..., :2], frame.state))
+    return uv, in_front & camera.in_image(uv)
+
+
+def write_planning_gif(
+    path: str | Path, frames: list[PlanningFrame], camera: CameraModel, fps: float = 2.0
+) -> Path:
+    """An animated GIF, one frame per replan: image, map, sampled paths, kept paths."""
+    images = []
+    colour_map = plt.get_cmap("RdYlBu")
+    for frame in frames:
+        fig, axes = plt.subplots(1, 4, figsize=(12, 2.8))
+        info = frame.plan.info
+        axes[0].imshow(frame.image)
+        axes[0].set_title("camera")
+        if frame.competency_map is not None:
+            axes[1].imshow(frame.competency_map, cmap="RdYlBu", vmin=0, vmax=1)
+            axes[1].set_title("competency map")
+        else:
+            axes[1].imshow(np.ones(frame.image.shape[:2]), cmap="RdYlBu", vmin=0, vmax=1)
+            axes[1].set_title("competency map (not needed)")
+        uv, visible = _paths_in_image(camera, frame)
+        minimum = info.get("min_competency", np.ones(len(uv)))
+        kept = info.get("kept", np.zeros(len(uv), dtype=bool))
+        for ax in axes[2:]:
+            ax.imshow(frame.image, alpha=0.6)
+        for i in range(len(uv)):
+            line = uv[i][visible[i]]
+            if len(line) < 2 or not info["in_view"][i]:
+                continue
+            axes[2].plot(line[:, 0], line[:, 1], color=colour_map(float(minimum[i])), lw=0.8)
+            if kept[i]:
+                axes[3].plot(line[:, 0], line[:, 1], color="tab:blue", lw=0.8)
+        chosen = info.get("chosen")
+        if chosen is not None:
+            line = uv[chosen][visible[chosen]]
+            axes[3].plot(line[:, 0], line[:, 1], color="tab:green", lw=2.5)
+        axes[2].set_title("sampled paths (min competency)")
+        verdict = "SAFE RESPONSE" if frame.plan.safe_response else f"kept {int(kept.sum())}"
+        axes[3].set_title(f"kept paths — {verdict}")
+        for ax in axes:
+            ax.set(xlim=(0, camera.width), ylim=(camera.height, 0), xticks=[], yticks=[])
+        fig.tight_layout()
+        fig.canvas.draw()
+        images.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
+        plt.close(fig)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    imageio.mimsave(path, images, duration=1.0 / fps, loop=0)
+    return path
