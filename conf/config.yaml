@@ -6,7 +6,7 @@ defaults:
   - estimator: none
   - mapper: none
   - planner: trajectory_both
-  - scenario: null
+  - scenario: all
   - profile: default
   - override hydra/launcher: joblib
   - _self_
