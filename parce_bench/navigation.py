@@ -23,7 +23,12 @@ import numpy as np
 
 from parce_bench.interfaces import Plan
 from parce_bench.planners.base import SamplingPlanner
-from parce_bench.planners.dynamics_fit import DynamicsFit, collect_driving_data, fit_dynamics
+from parce_bench.planners.dynamics_fit import (
+    DRIVING_DATA_VERSION,
+    DynamicsFit,
+    collect_driving_data,
+    fit_dynamics,
+)
 from parce_bench.planners.lqr import LQRParams, LQRTracker
 from parce_bench.reports import Table
 from parce_bench.sim.rendering import object_mask
@@ -78,6 +83,7 @@ class TrialResult:
     wall_seconds: float
     seconds: dict[str, float] = field(default_factory=dict)
     trajectory: list[list[float]] = field(default_factory=list)
+    collision_points: list[list[float]] = field(default_factory=list)  # where contacts began
 
     @property
     def success(self) -> bool:
@@ -124,6 +130,8 @@ def run_trial(
     state = np.asarray(observation["state"], dtype=np.float64)
     trajectory = [state[:2].tolist()]
     path_length, contact_steps, safe_responses, replans = 0.0, 0, 0, 0
+    collision_points: list[list[float]] = []
+    touched = False
     outcome = None
     while outcome is None:
         start = time.perf_counter()
@@ -153,7 +161,11 @@ def run_trial(
             path_length += float(np.hypot(*(new_state[:2] - state[:2])))
             state = new_state
             trajectory.append(state[:2].tolist())
-            contact_steps += int(bool(info.get("collision", False)))
+            touching = bool(info.get("collision", False))
+            if touching and not touched:
+                collision_points.append(state[:2].tolist())
+            contact_steps += int(touching)
+            touched = touching
             if info.get("rollover", False):
                 outcome = "rollover"
             elif terminated:
@@ -181,6 +193,7 @@ def run_trial(
         wall_seconds=time.perf_counter() - wall_start,
         seconds=seconds,
         trajectory=trajectory,
+        collision_points=collision_points,
     )
 
 
@@ -325,8 +338,11 @@ class TrialLog:
 def fitted_dynamics(
     cache: Any, make_env: Callable[[], Any], config: dict[str, Any], steps: int, seed: int = 0
 ) -> DynamicsFit:
-    """α, β fitted on ``steps`` transitions of random driving, cached by ``config``."""
-    key = {"what": "dynamics_fit", "steps": steps, "seed": seed, **config}
+    """α, β fitted on ``steps`` transitions of random driving, cached by ``config``.
+
+    ``config`` must describe everything the driving depends on (scenario, simulator options).
+    """
+    key = {"collection": DRIVING_DATA_VERSION, "steps": steps, "seed": seed, **config}
 
     def build(folder: Path) -> None:
         env = make_env()

@@ -69,9 +69,12 @@ OUTCOME_COLOURS = {"success": "tab:green", "timeout": "tab:orange", "rollover": 
 def plot_trajectories(
     path: str | Path, scene: Scene, trials_by_planner: dict[str, list[TrialResult]]
 ) -> Path:
-    """One panel per planner: the scene and every trial's trajectory, coloured by outcome."""
+    """One panel per planner: the scene and every trial's trajectory, coloured by outcome.
+
+    Black crosses mark where contacts with an obstacle began.
+    """
     names = sorted(trials_by_planner)
-    fig, axes = plt.subplots(1, len(names), figsize=(4.5 * len(names), 4.5), squeeze=False)
+    fig, axes = plt.subplots(1, len(names), figsize=(4.5 * len(names), 3.4), squeeze=False)
     points = np.concatenate(
         [np.asarray(t.trajectory) for trials in trials_by_planner.values() for t in trials]
         + [scene.waypoints, np.asarray([scene.start])]
@@ -86,8 +89,8 @@ def plot_trajectories(
             xy = np.asarray(trial.trajectory)
             colour = OUTCOME_COLOURS.get(trial.outcome, "k")
             ax.plot(xy[:, 0], xy[:, 1], color=colour, lw=1.2, alpha=0.8)
-            if trial.collision:
-                ax.plot(*xy[-1], marker="x", color="tab:red")
+            for x, y in trial.collision_points:
+                ax.plot(x, y, marker="x", color="k", ms=7, mew=2)
         for i, (x, y) in enumerate(scene.waypoints):
             ax.add_patch(plt.Circle((x, y), scene.goal_radius, fill=False, color="tab:blue"))
             ax.annotate(str(i + 1), (x, y), color="tab:blue", ha="center", va="center")
@@ -102,7 +105,7 @@ def plot_trajectories(
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
+    fig.savefig(path, dpi=90, bbox_inches="tight")
     plt.close(fig)
     return path
 

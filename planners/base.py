@@ -64,6 +64,9 @@ class SamplingPlannerParams:
         smooth_fraction: average-pooling window of the regional map as a fraction of the
             image height (the paper: 31 px at 240 px).
         front_distance: length (m) ahead of the bumper of the region turning planners check.
+        clearance: margin (m) added on each side of the rover's footprint when checking
+            competency: an obstacle leaves the camera's view while the rover passes it (there
+            is no visual memory), so a path that only just clears it would clip it.
         footprint_along, footprint_across: grid of points over the rover's footprint.
     """
 
@@ -86,6 +89,7 @@ class SamplingPlannerParams:
     safe_turn_time: float = 1.0
     smooth_fraction: float = 31 / 240
     front_distance: float = 2.5
+    clearance: float = 0.2
     footprint_along: int = 3
     footprint_across: int = 5
 
@@ -99,6 +103,7 @@ class SamplingPlannerParams:
             "arrival_radius": self.arrival_radius > 0,
             "smooth_fraction": 0 <= self.smooth_fraction < 1,
             "front_distance": self.front_distance > 0,
+            "clearance": self.clearance >= 0,
             "footprint_along": self.footprint_along >= 1,
             "footprint_across": self.footprint_across >= 1,
         }
@@ -230,8 +235,8 @@ class SamplingPlanner(Planner):
         points = footprint_points(
             paths,
             state,
-            self.rover_length_,
-            self.rover_width_,
+            self.rover_length_ + 2 * self.params.clearance,
+            self.rover_width_ + 2 * self.params.clearance,
             self.params.footprint_along,
             self.params.footprint_across,
         )

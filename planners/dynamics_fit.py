@@ -16,6 +16,9 @@ from tqdm import tqdm
 
 from .dynamics import Dynamics
 
+#: Bump when :func:`collect_driving_data` changes, so cached fits are rebuilt.
+DRIVING_DATA_VERSION = 2
+
 
 @dataclass
 class DrivingData:

@@ -38,7 +38,10 @@ class TurningRegional(SamplingPlanner):
         """Pixels ``(H, W)`` of the footprint ahead (computed once per camera)."""
         if getattr(self, "front_camera_", None) is not self.camera_:
             self.front_mask_ = front_region_mask(
-                self.camera_, self.rover_length_, self.rover_width_, self.params.front_distance
+                self.camera_,
+                self.rover_length_,
+                self.rover_width_ + 2 * self.params.clearance,
+                self.params.front_distance,
             )
             self.front_camera_ = self.camera_
         return self.front_mask_

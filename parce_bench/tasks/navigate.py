@@ -9,10 +9,12 @@ scenario and a GIF of the first trial's planning.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from typing import Any
 
 import numpy as np
+import torch
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
@@ -28,10 +30,16 @@ from parce_bench.navigation import (
     run_trial,
 )
 from parce_bench.navigation_plots import plot_trajectories, scene_of, write_planning_gif
-from parce_bench.planners.competency import PROBABILISTIC_THRESHOLD, calibrate_threshold
+from parce_bench.planners.competency import (
+    PROBABILISTIC_THRESHOLD,
+    calibrate_threshold,
+    smooth_map,
+)
+from parce_bench.planners.dynamics_fit import DynamicsFit
 from parce_bench.registry import estimators, mappers, planners
 from parce_bench.results import read_results, update_results
 from parce_bench.sim import make_env, scenarios_from_config
+from parce_bench.sim.env import sim_config
 
 log = logging.getLogger("parce_bench")
 
@@ -57,7 +65,7 @@ def make_planner(cfg: DictConfig) -> Any:
     return planner
 
 
-def perception(cfg: DictConfig, ctx: Any, planner: Any, nav: NavigationConfig) -> dict[str, Any]:
+def perception(cfg: DictConfig, ctx: Any, nav: NavigationConfig) -> dict[str, Any]:
     """The estimator and mapper the planner uses, fitted, and the holdout ID images."""
     if nav.oracle:
         return {"estimator": None, "mapper": None, "holdout": None}
@@ -94,12 +102,32 @@ def thresholds(planner: Any, parts: dict[str, Any], nav: NavigationConfig) -> di
                 scores = plugin.score(holdout)
             else:
                 kernel = int(round(planner.params.smooth_fraction * holdout.shape[1])) | 1
-                from parce_bench.planners.competency import smooth_map
-
                 scores = np.stack([smooth_map(m, kernel) for m in plugin.map(holdout)])
             out[kind] = calibrate_threshold(scores, nav.threshold_share)
             out[f"{kind}_source"] = f"calibrated: {nav.threshold_share:.0%} of holdout ID exceed"
     return out
+
+
+def attach(
+    planner: Any,
+    sim: Any,
+    parts: dict[str, Any],
+    used: dict[str, Any],
+    oracle: bool,
+    dynamics_fit: DynamicsFit | None = None,
+) -> Any:
+    """Set ``planner`` up for the env ``sim`` (``env.unwrapped``): camera, rover, competency."""
+    return planner.setup(
+        camera=sim.camera,
+        estimator=parts["estimator"],
+        mapper=parts["mapper"],
+        overall_threshold=used["overall"],
+        regional_threshold=used["regional"],
+        oracle=oracle,
+        dynamics=dynamics_fit.dynamics if dynamics_fit else None,
+        rover_length=sim.rover_length,
+        rover_width=sim.rover_width,
+    )
 
 
 def run(cfg: DictConfig, ctx: Any) -> dict[str, Any]:
@@ -114,14 +142,17 @@ def run(cfg: DictConfig, ctx: Any) -> dict[str, Any]:
         "image_height": ctx.profile.image_height,
         "image_width": ctx.profile.image_width,
     }
-    parts = perception(cfg, ctx, planner, nav)
+    parts = perception(cfg, ctx, nav)
     used = thresholds(planner, parts, nav)
     dynamics_fit = None
     if nav.fit_dynamics:
         dynamics_fit = fitted_dynamics(
             ctx.cache,
             lambda: make_env(scenarios[0], camera_every=NO_AUTOMATIC_FRAMES, **sim_options),
-            {"scenario": scenarios[0].name, **sim_options},
+            {
+                "scenario": dataclasses.asdict(scenarios[0]),
+                "sim": dataclasses.asdict(sim_config(**sim_options)),
+            },
             nav.fit_steps,
             seed=int(cfg.seed),
         )
@@ -149,17 +180,7 @@ def run(cfg: DictConfig, ctx: Any) -> dict[str, Any]:
     for index, scenario in enumerate(scenarios):
         env = make_env(scenario, camera_every=NO_AUTOMATIC_FRAMES, **sim_options)
         sim = env.unwrapped
-        planner.setup(
-            camera=sim.camera,
-            estimator=parts["estimator"],
-            mapper=parts["mapper"],
-            overall_threshold=used["overall"],
-            regional_threshold=used["regional"],
-            oracle=nav.oracle,
-            dynamics=dynamics_fit.dynamics if dynamics_fit else None,
-            rover_length=sim.rover_length,
-            rover_width=sim.rover_width,
-        )
+        attach(planner, sim, parts, used, nav.oracle, dynamics_fit)
         for trial in range(trials):
             seed = int(cfg.seed) + trial
             if (scenario.name, seed) in done:
@@ -197,7 +218,7 @@ def run(cfg: DictConfig, ctx: Any) -> dict[str, Any]:
             "mapper": None if nav.oracle else str(cfg.mapper.name),
             "oracle": nav.oracle,
             "real_time_factor": sum(t.navigation_time for t in mine) / wall if wall else None,
-            "torch_threads": int(__import__("torch").get_num_threads()),
+            "torch_threads": torch.get_num_threads(),
         }
     )
     update_results(ctx.output_dir, {"navigation": {name: entry}}, cfg)

@@ -1,0 +1,173 @@
+"""The navigation benchmark on the real simulator: trials, outcomes, results, tables, resume."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from parce_bench.navigation import (
+    TrialLog,
+    TrialResult,
+    navigation_section,
+    navigation_table,
+    run_trial,
+    summarize,
+)
+from parce_bench.planners.dynamics_fit import collect_driving_data, fit_dynamics
+from parce_bench.registry import planners
+from parce_bench.sim import make_env
+
+SCHEMA = {
+    "success_rate",
+    "timeout_rate",
+    "collision_rate",
+    "navigation_time",
+    "path_length",
+    "trials",
+    "per_scenario",
+}
+
+
+def _trial(name, scenario="astro1", seed=0, **env_options):
+    env = make_env(scenario, camera_every=10**9, **env_options)
+    sim = env.unwrapped
+    planner = planners.create(name).setup(
+        camera=sim.camera, oracle=True, rover_length=sim.rover_length, rover_width=sim.rover_width
+    )
+    planner.registry_name_ = name
+    try:
+        return run_trial(env, planner, scenario, seed)
+    finally:
+        env.close()
+
+
+def test_baseline_hits_the_obstacle_and_trajectory_both_with_the_oracle_avoids_it():
+    baseline = _trial("baseline")
+    assert baseline.collision and baseline.contact_steps > 0
+    assert baseline.outcome != "success"
+    aware = _trial("trajectory_both")
+    assert aware.outcome == "success" and not aware.collision
+    assert aware.waypoints_reached == 2 and aware.navigation_time < 75.0
+    # the trajectory ends at the scenario's goal and the measured length matches it
+    end = np.asarray(aware.trajectory[-1])
+    assert np.linalg.norm(end - np.array([14.0, 5.0])) < 1.0
+    steps = np.diff(np.asarray(aware.trajectory), axis=0)
+    assert aware.path_length == pytest.approx(np.linalg.norm(steps, axis=1).sum())
+    assert aware.replans >= aware.navigation_time / 2.0 - 1  # replans every cmd_time = 2 s
+    assert set(aware.seconds) == {"render", "estimator", "mapper", "planning", "physics"}
+
+
+def test_dynamics_fit_on_simulator_driving_data():
+    env = make_env("habitat1", camera_every=10**9, image_height=48, image_width=64)
+    data = collect_driving_data(env, 300, seed=1)
+    env.close()
+    assert (data.states[:, 3] < -0.05).any()  # signed: the random commands back up too
+    fit = fit_dynamics(data)
+    assert 0.05 < fit.alpha <= 1.0 and 0.05 < fit.beta <= 1.0
+    assert fit.rmse_v < 0.2 and fit.rmse_position < 0.05
+
+
+def _fake(planner, scenario, seed, outcome, collision, time_s=50.0, length=30.0):
+    return TrialResult(
+        planner,
+        scenario,
+        seed,
+        "k",
+        outcome,
+        collision,
+        int(collision),
+        time_s,
+        length,
+        1,
+        20,
+        2,
+        1.0,
+    )
+
+
+def test_summary_schema_rates_and_tables(tmp_path):
+    trials = [
+        _fake("baseline", "astro1", 0, "success", True, 40.0, 20.0),
+        _fake("baseline", "astro1", 1, "timeout", True),
+        _fake("baseline", "ladder1", 0, "rollover", False),
+        _fake("trajectory_both", "astro1", 0, "success", False, 60.0, 30.0),
+    ]
+    summary = summarize(trials[:3])
+    assert summary["success_rate"] == pytest.approx(1 / 3)
+    assert summary["timeout_rate"] == pytest.approx(1 / 3)
+    assert summary["rollover_rate"] == pytest.approx(1 / 3)
+    assert summary["collision_rate"] == pytest.approx(2 / 3)
+    assert summary["navigation_time"] == 40.0 and summary["path_length"] == 20.0  # successes
+    section = navigation_section(trials)
+    assert set(section) == {"baseline", "trajectory_both"}
+    assert set(section["baseline"]) >= SCHEMA
+    assert set(section["baseline"]["per_scenario"]) == {"astro1", "ladder1"}
+    assert section["baseline"]["per_scenario"]["ladder1"]["navigation_time"] is None
+    table = navigation_table(section, "all")
+    assert [row[0] for row in table.rows] == ["baseline", "trajectory_both"]
+    assert "**100.0**" in table.to_markdown()  # best success rate in bold
+    per = navigation_table(section, "ladder1", scenario="ladder1")
+    assert [row[0] for row in per.rows] == ["baseline"]
+    log = TrialLog(tmp_path)
+    for trial in trials:
+        log.append(trial)
+    with open(log.path, "a") as handle:
+        handle.write('{"planner": "cut sh')  # a line a killed run left half written
+    assert log.read() == trials
+
+
+def _navigate(folder, *overrides):
+    return subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "parce_bench",
+            "task=navigate",
+            "profile=quick",
+            "torch_threads=1",
+            "navigation.fit_steps=200",
+            f"hydra.run.dir={folder}",
+            *overrides,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+def test_task_navigate_writes_results_tables_plots_and_resumes(tmp_path):
+    run = tmp_path / "run"
+    args = ("planner=trajectory_both", "scenario=astro1", "trials=1", "navigation.oracle=true")
+    first = _navigate(run, *args)
+    assert first.returncode == 0, first.stderr[-2000:]
+    results = json.loads((run / "results.json").read_text())
+    entry = results["navigation"]["trajectory_both"]
+    assert set(entry) >= SCHEMA and entry["trials"] == 1
+    assert set(entry["per_scenario"]) == {"astro1"}
+    assert entry["thresholds"]["overall"] == 0.8 and entry["thresholds"]["regional"] == 0.8
+    assert 0 < entry["dynamics"]["alpha"] <= 1 and entry["dynamics"]["transitions"] > 0
+    for stem in ("navigation", "navigation_astro1"):
+        for suffix in ("md", "csv", "tex"):
+            assert (run / f"{stem}.{suffix}").stat().st_size > 0
+    assert (run / "trajectories_astro1.png").stat().st_size > 0
+    assert (run / "planning_trajectory_both_astro1.gif").stat().st_size > 0
+    assert results["config"]["planner"]["name"] == "trajectory_both"
+    lines = (run / "trials.jsonl").read_text().splitlines()
+    assert len(lines) == 1
+
+    again = _navigate(run, *args, "trials=2")  # the finished trial is skipped, one more runs
+    assert again.returncode == 0, again.stderr[-2000:]
+    trials = [json.loads(line) for line in (run / "trials.jsonl").read_text().splitlines()]
+    assert [t["seed"] for t in trials] == [0, 1]
+    assert (
+        json.loads((run / "results.json").read_text())["navigation"]["trajectory_both"]["trials"]
+        == 2
+    )
+
+
+def test_bad_navigation_option_is_a_clear_error(tmp_path):
+    result = _navigate(tmp_path / "bad", "+navigation.speedup=2", "scenario=astro1")
+    assert result.returncode == 2
+    assert "speedup" in result.stderr and "Traceback" not in result.stderr
