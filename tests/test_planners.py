@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+
+from parce_bench.camera import CameraModel
 from parce_bench.planners.competency import calibrate_threshold, smooth_map
 from parce_bench.planners.costs import earliest_arrival, path_costs
 from parce_bench.planners.dynamics import Dynamics, wrap_angle
@@ -16,8 +18,6 @@ from parce_bench.planners.projection import (
 )
 from parce_bench.planners.safe import LEFT, RIGHT, safe_turn_direction
 from parce_bench.planners.sampler import sample_commands
-
-from parce_bench.camera import CameraModel
 from parce_bench.registry import planners
 
 PLANNERS = [
