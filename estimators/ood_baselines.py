@@ -1,0 +1,338 @@
+"""Overall baselines from pytorch-ood, behind one adapter.
+
+:class:`PytorchOODEstimator` turns any pytorch-ood detector into an
+:class:`~parce_bench.interfaces.OverallEstimator`: it feeds the detector what it expects
+(logits, penultimate features, or images for methods that run the network themselves),
+and negates its outlier score (pytorch-ood: larger = more OOD) into competency (higher = more
+competent). Each baseline below is a parameter dataclass plus a detector factory.
+
+Saving: the adapter stores the representation it was fitted on (train or holdout logits /
+features and labels) and refits the detector on load — every wrapped detector is
+deterministic given its inputs, and this needs no pickle of the detector's internals
+(k-NN, for one, holds a scikit-learn index).
+
+Bugs of the reference code avoided here: logits (not probabilities) go to logit-based
+detectors; temperature is fitted on holdout logits; DICE's ``p`` is a fraction (0.7 = 70th
+percentile); k-NN's k is configurable (reference: 1); KL-matching is negated like every other
+score; MC dropout runs on a copy of the classifier, so the shared model is never switched to
+training mode.
+"""
+
+from __future__ import annotations
+
+import copy
+from abc import abstractmethod
+from dataclasses import dataclass
+from typing import ClassVar
+
+import torch
+from pytorch_ood.api import Detector
+from pytorch_ood.detector import (
+    DICE,
+    KNN,
+    MCD,
+    ODIN,
+    EnergyBased,
+    Entropy,
+    KLMatching,
+    Mahalanobis,
+    MaxSoftmax,
+    OpenMax,
+    ReAct,
+    TemperatureScaling,
+    ViM,
+)
+
+from parce_bench.data import ImageSet
+from parce_bench.images import to_tensor
+from parce_bench.interfaces import OverallEstimator, PerceptionModels
+
+#: Images per forward pass when extracting the fitting representation.
+FIT_BATCH = 256
+
+
+class PytorchOODEstimator(OverallEstimator):
+    """Adapter: a pytorch-ood detector as an overall estimator (competency = −outlier score).
+
+    Subclasses set :attr:`inputs`, optionally :attr:`api` and :attr:`fit_split`, and
+    implement :meth:`make_detector`.
+    """
+
+    #: What the detector is fed: ``"logits"``, ``"features"`` (penultimate) or ``"images"``.
+    inputs: ClassVar[str] = "logits"
+    #: pytorch-ood method suffix (``fit_<api>`` / ``predict_<api>``); defaults to ``inputs``.
+    api: ClassVar[str | None] = None
+    #: Which ID split the detector is fitted on.
+    fit_split: ClassVar[str] = "train"
+    #: For detectors that amplify float32 noise (or mix rows, see OpenMax): compute the
+    #: representation with a float64 copy of the classifier and score one row at a time, so
+    #: an image's score does not depend on the batch it comes in.
+    precise: ClassVar[bool] = False
+
+    @abstractmethod
+    def make_detector(self, models: PerceptionModels) -> Detector:
+        """A fresh, unfitted pytorch-ood detector for ``models``."""
+
+    def _represent(self, x: torch.Tensor) -> torch.Tensor:
+        if self.inputs == "images":
+            return x
+        if self.precise:
+            if getattr(self, "_classifier64", None) is None:
+                self._classifier64 = copy.deepcopy(self.models_.classifier).double()
+            classifier, x = self._classifier64, x.double()
+        else:
+            classifier = self.models_.classifier
+        out = classifier(x) if self.inputs == "logits" else classifier.features(x)
+        return out.float()
+
+    def _fit(self, models: PerceptionModels, train: ImageSet, holdout: ImageSet) -> None:
+        self.fit_inputs_, self.fit_labels_ = None, None
+        split = train if self.fit_split == "train" else holdout
+        if self.inputs != "images":
+            with torch.no_grad():
+                self.fit_inputs_ = torch.cat(
+                    [
+                        self._represent(to_tensor(split.images[start : start + FIT_BATCH]))
+                        for start in range(0, len(split), FIT_BATCH)
+                    ]
+                )
+            self.fit_labels_ = torch.from_numpy(split.labels)
+        self._build()
+
+    def _build(self) -> None:
+        # a private attribute (no trailing _): rebuilt from the saved state, never saved itself
+        self._detector = self.make_detector(self.models_)
+        if self.fit_inputs_ is not None and self._detector.requires_fit:
+            getattr(self._detector, f"fit_{self.api or self.inputs}")(
+                self.fit_inputs_, self.fit_labels_
+            )
+
+    def set_state(self, state: dict) -> None:
+        super().set_state(state)
+        self._build()
+
+    def _outlier_scores(self, x: torch.Tensor) -> torch.Tensor:
+        if self.inputs == "images":
+            return self._detector.predict(x)
+        predict = getattr(self._detector, f"predict_{self.api or self.inputs}")
+        rep = self._represent(x)
+        if self.precise:
+            return torch.cat([predict(row[None]) for row in rep])
+        return predict(rep)
+
+    def _score(self, x: torch.Tensor) -> torch.Tensor:
+        return -self._outlier_scores(x).double()
+
+
+# --- logit-based -----------------------------------------------------------------------
+class MaxSoftmaxEstimator(PytorchOODEstimator):
+    """Maximum softmax probability (Hendrycks & Gimpel)."""
+
+    probabilistic: ClassVar[bool] = True  # the max softmax is a probability
+
+    def make_detector(self, models: PerceptionModels) -> Detector:
+        return MaxSoftmax(None)
+
+
+class TemperatureEstimator(PytorchOODEstimator):
+    """Max softmax after temperature scaling; the temperature is fitted on holdout logits."""
+
+    fit_split: ClassVar[str] = "holdout"
+    probabilistic: ClassVar[bool] = True
+
+    def make_detector(self, models: PerceptionModels) -> Detector:
+        return TemperatureScaling(None)
+
+
+class EntropyEstimator(PytorchOODEstimator):
+    """Negative entropy of the softmax."""
+
+    def make_detector(self, models: PerceptionModels) -> Detector:
+        return Entropy(None)
+
+
+@dataclass
+class EnergyParams:
+    """Attributes: temperature: the energy's temperature T."""
+
+    temperature: float = 1.0
+
+
+class EnergyEstimator(PytorchOODEstimator):
+    """Negative free energy −E(x) = T · logsumexp(logits / T)."""
+
+    Params = EnergyParams
+
+    def make_detector(self, models: PerceptionModels) -> Detector:
+        return EnergyBased(None, t=self.params.temperature)
+
+
+class KLMatchingEstimator(PytorchOODEstimator):
+    """Negative KL divergence to the closest typical (holdout) posterior."""
+
+    fit_split: ClassVar[str] = "holdout"
+
+    def make_detector(self, models: PerceptionModels) -> Detector:
+        return KLMatching(None)
+
+
+@dataclass
+class OpenMaxParams:
+    """Attributes:
+    tailsize: Weibull tail length.
+    alpha: top classes revised. pytorch-ood 0.4.0 measures distances only to the centres of
+        classes that are some batch image's top class, so only alpha = 1 (the default) is
+        exact; larger values revise the other top classes with distance 0.
+    """
+
+    tailsize: int = 25
+    alpha: int = 1
+
+
+class OpenMaxEstimator(PytorchOODEstimator):
+    """Negative OpenMax probability of the unknown class."""
+
+    Params = OpenMaxParams
+    precise: ClassVar[bool] = True
+
+    def make_detector(self, models: PerceptionModels) -> Detector:
+        alpha = min(self.params.alpha, len(models.class_names))
+        return OpenMax(None, tailsize=self.params.tailsize, alpha=alpha)
+
+
+# --- feature-based ---------------------------------------------------------------------
+class MahalanobisEstimator(PytorchOODEstimator):
+    """Negative Mahalanobis distance to the closest class mean of penultimate features."""
+
+    inputs: ClassVar[str] = "features"
+    precise: ClassVar[bool] = True
+
+    def make_detector(self, models: PerceptionModels) -> Detector:
+        return Mahalanobis(None)
+
+
+@dataclass
+class KNNParams:
+    """Attributes: k: the neighbour whose distance is the score (reference code: 1)."""
+
+    k: int = 50
+
+
+class KNNEstimator(PytorchOODEstimator):
+    """Negative distance to the k-th nearest normalised training feature (Sun et al.)."""
+
+    Params = KNNParams
+    inputs: ClassVar[str] = "features"
+
+    def make_detector(self, models: PerceptionModels) -> Detector:
+        return KNN(None, k=self.params.k)
+
+
+@dataclass
+class DICEParams:
+    """Attributes: p: fraction in [0, 1) of the weakest weight contributions dropped."""
+
+    p: float = 0.7
+
+
+class DICEEstimator(PytorchOODEstimator):
+    """DICE: energy of a sparsified last layer."""
+
+    Params = DICEParams
+    inputs: ClassVar[str] = "features"
+
+    def make_detector(self, models: PerceptionModels) -> Detector:
+        head = models.classifier.head
+        return DICE(None, w=head.weight, b=head.bias, p=self.params.p)
+
+
+@dataclass
+class ViMParams:
+    """Attributes: d: dimension of the principal subspace (< feature width)."""
+
+    d: int = 64
+
+
+class ViMEstimator(PytorchOODEstimator):
+    """ViM: virtual logit from the feature residual beyond the principal subspace."""
+
+    Params = ViMParams
+    inputs: ClassVar[str] = "features"
+    precise: ClassVar[bool] = True
+
+    def make_detector(self, models: PerceptionModels) -> Detector:
+        head = models.classifier.head
+        return ViM(None, d=self.params.d, w=head.weight, b=head.bias)
+
+
+@dataclass
+class ReActParams:
+    """Attributes: percentile: activation percentile (fraction) where features are clipped."""
+
+    percentile: float = 0.9
+
+
+class ReActEstimator(PytorchOODEstimator):
+    """ReAct: energy of the logits after clipping the penultimate activations."""
+
+    Params = ReActParams
+    inputs: ClassVar[str] = "features"
+    api: ClassVar[str] = "feature_maps"  # pytorch-ood's ReAct clips any activation tensor
+
+    def make_detector(self, models: PerceptionModels) -> Detector:
+        return ReAct(None, head=models.classifier.head, percentile=self.params.percentile)
+
+
+# --- methods that run the network themselves -------------------------------------------
+@dataclass
+class ODINParams:
+    """Attributes: temperature: softmax temperature; eps: input perturbation step."""
+
+    temperature: float = 1000.0
+    eps: float = 0.0014
+
+
+class ODINEstimator(PytorchOODEstimator):
+    """ODIN: max softmax at temperature T of an input nudged against the gradient."""
+
+    Params = ODINParams
+    inputs: ClassVar[str] = "images"
+
+    def make_detector(self, models: PerceptionModels) -> Detector:
+        return ODIN(models.classifier, eps=self.params.eps, temperature=self.params.temperature)
+
+    def _outlier_scores(self, x: torch.Tensor) -> torch.Tensor:
+        with torch.enable_grad():  # score() runs under no_grad; ODIN needs input gradients
+            return self._detector.predict(x)
+
+
+@dataclass
+class MCDropoutParams:
+    """Attributes: samples: stochastic forward passes; seed: seeds the dropout masks."""
+
+    samples: int = 30
+    seed: int = 0
+
+
+class MCDropoutEstimator(PytorchOODEstimator):
+    """Monte Carlo dropout: max of the mean softmax over dropout samples.
+
+    Runs on a private copy of the classifier (pytorch-ood switches its model to training
+    mode). Each image gets the same seeded masks whatever batch it comes in, so scores are
+    deterministic and batch independent.
+    """
+
+    Params = MCDropoutParams
+    inputs: ClassVar[str] = "images"
+    probabilistic: ClassVar[bool] = True
+
+    def make_detector(self, models: PerceptionModels) -> Detector:
+        return MCD(copy.deepcopy(models.classifier), samples=self.params.samples, mode="mean")
+
+    def _outlier_scores(self, x: torch.Tensor) -> torch.Tensor:
+        scores = []
+        for image in x:
+            with torch.random.fork_rng():
+                torch.manual_seed(self.params.seed)
+                scores.append(self._detector.predict(image[None]))
+        return torch.cat(scores)

@@ -1,0 +1,101 @@
+"""``padim`` mapper: PaDiM (Defard et al.) on the classifier's own conv features.
+
+The three conv maps are resized to the first map's resolution and concatenated; a seeded
+random subset of channels is kept. Each feature position gets a Gaussian whose mean and
+covariance are accumulated batch by batch (sums of x and of x xᵀ in float64), so fitting
+never holds all embeddings. Competency = −Mahalanobis distance, upsampled to the image and
+Gaussian-blurred (σ = 4 px at 240×320, scaled with the height) as in the paper.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torchvision.transforms.functional import gaussian_blur
+
+from parce_bench.data import ImageSet
+from parce_bench.images import to_tensor
+from parce_bench.interfaces import PerceptionModels, RegionalMapper
+
+FIT_BATCH = 128
+
+
+@dataclass
+class PadimParams:
+    """Attributes:
+    channels: size of the random channel subset (at most the 160 conv channels).
+    seed: seeds the channel subset.
+    regularization: ε added to each covariance's diagonal (0.01 in PaDiM).
+    blur_sigma: Gaussian blur of the map in pixels at 240×320 (0 = none).
+    """
+
+    channels: int = 50
+    seed: int = 0
+    regularization: float = 0.01
+    blur_sigma: float = 4.0
+
+    def __post_init__(self) -> None:
+        if self.channels < 1 or self.regularization <= 0 or self.blur_sigma < 0:
+            raise ValueError("padim needs channels ≥ 1, regularization > 0 and blur_sigma ≥ 0.")
+
+
+class PadimMap(RegionalMapper):
+    """Negative per-position Mahalanobis distance of conv embeddings."""
+
+    Params = PadimParams
+
+    def _embed(self, x: torch.Tensor) -> torch.Tensor:
+        maps = self.models_.classifier.feature_maps(x)
+        size = maps[0].shape[-2:]
+        stacked = torch.cat(
+            [maps[0]] + [F.interpolate(m, size=size, mode="nearest") for m in maps[1:]], dim=1
+        )
+        return stacked[:, torch.from_numpy(self.channels_)]  # (B, d, h, w)
+
+    def _fit(self, models: PerceptionModels, train: ImageSet, holdout: ImageSet) -> None:
+        probe = models.classifier.feature_maps(to_tensor(train.images[:1]))
+        available = sum(m.shape[1] for m in probe)
+        if self.params.channels > available:
+            raise ValueError(
+                f"padim channels={self.params.channels} exceeds the {available} conv channels."
+            )
+        rng = np.random.default_rng(self.params.seed)
+        self.channels_ = np.sort(rng.choice(available, self.params.channels, replace=False))
+        total, outer, count = None, None, 0
+        with torch.no_grad():
+            for start in range(0, len(train), FIT_BATCH):
+                emb = self._embed(to_tensor(train.images[start : start + FIT_BATCH]))
+                emb = emb.flatten(2).permute(2, 0, 1).double()  # (P, B, d)
+                if total is None:
+                    total, outer = (
+                        torch.zeros(emb.shape[0], emb.shape[2], dtype=torch.float64),
+                        torch.zeros(emb.shape[0], emb.shape[2], emb.shape[2], dtype=torch.float64),
+                    )
+                total += emb.sum(dim=1)
+                outer += emb.transpose(1, 2) @ emb
+                count += emb.shape[1]
+        if count < 2:
+            raise ValueError("padim needs at least 2 training images.")
+        mean = total / count
+        cov = (outer - count * mean.unsqueeze(2) * mean.unsqueeze(1)) / (count - 1)
+        cov += self.params.regularization * torch.eye(cov.shape[1], dtype=torch.float64)
+        self.mean_ = mean.float().numpy()
+        self.precision_ = torch.linalg.inv(cov).float().numpy()
+
+    def _map(self, x: torch.Tensor) -> torch.Tensor:
+        emb = self._embed(x)
+        h, w = emb.shape[-2:]
+        diff = emb.flatten(2).permute(2, 0, 1) - torch.from_numpy(self.mean_).unsqueeze(
+            1
+        )  # (P, B, d)
+        squared = ((diff @ torch.from_numpy(self.precision_)) * diff).sum(dim=2).clamp(min=0)
+        distance = squared.sqrt().T.reshape(-1, 1, h, w)
+        distance = F.interpolate(distance, size=x.shape[-2:], mode="bilinear", align_corners=False)
+        sigma = self.params.blur_sigma * x.shape[-2] / 240
+        if sigma > 0:
+            kernel = 2 * int(4 * sigma + 0.5) + 1
+            distance = gaussian_blur(distance, [kernel, kernel], [sigma, sigma])
+        return -distance.squeeze(1).double()

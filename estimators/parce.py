@@ -1,0 +1,249 @@
+"""PaRCE: probabilistic, reconstruction-based competency estimation (overall and regional).
+
+Overall (registry name ``parce``)::
+
+    ρ(X) = p_ĉ · Σ_c p_c · (1 − Φ((ℓ(X) − 2μ_c) / σ_c − z))
+
+with p the classifier's softmax, ℓ the autoencoder's mean squared error over C×H×W, and
+(μ_c, σ_c) the mean / std (ddof 0) of ℓ per **true** class on the holdout split. The 2μ_c
+centre is the paper's (and the reference code's). z is fixed (default Φ⁻¹(0.95) for the
+paper's N = 95) or calibrated: a grid over 0..5 (step 0.05) picks the z whose mean holdout
+score is closest to the classifier's holdout accuracy.
+
+Regional (mapper ``parce``): each Felzenszwalb segment is inpainted and scored by the same
+formula on its hole loss ℓ_s, without the p_ĉ factor; every pixel takes its segment's score.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from typing import ClassVar
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from parce_bench.data import ImageSet
+from parce_bench.images import to_tensor
+from parce_bench.interfaces import OverallEstimator, PerceptionModels, RegionalMapper
+from parce_bench.segmentation import (
+    SegmenterParams,
+    colour_segments,
+    hole_error,
+    masked_passes,
+    one_per_segment,
+    segment,
+    segment_means,
+)
+
+#: Φ⁻¹(0.95): the paper's confidence value N = 95 as a z-score.
+Z_95 = 1.6448536269514722
+#: The calibration grid of the authors' later code.
+Z_GRID = np.round(np.arange(0.0, 5.0 + 1e-9, 0.05), 2)
+#: Images per forward pass when fitting (bounded memory).
+FIT_BATCH = 128
+
+
+def parce_probability(
+    losses: torch.Tensor, probs: torch.Tensor, mu: torch.Tensor, sigma: torch.Tensor, z: float
+) -> torch.Tensor:
+    """Σ_c p_c · (1 − Φ((ℓ − 2μ_c)/σ_c − z)) for losses ``(N,)`` and probabilities ``(N, C)``."""
+    standard = (losses[:, None] - 2.0 * mu[None, :]) / sigma[None, :] - z
+    return (probs * (1.0 - torch.special.ndtr(standard))).sum(dim=1)
+
+
+def parce_competency(
+    losses: torch.Tensor, probs: torch.Tensor, mu: torch.Tensor, sigma: torch.Tensor, z: float
+) -> torch.Tensor:
+    """The overall score ρ = p_ĉ · :func:`parce_probability` (float64 in [0, 1])."""
+    losses, probs = losses.double(), probs.double()
+    return probs.max(dim=1).values * parce_probability(losses, probs, mu, sigma, z)
+
+
+def class_statistics(
+    losses: np.ndarray, labels: np.ndarray, class_names: list[str]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per-class mean and std (ddof 0) of ``losses``; every class must occur."""
+    mu, sigma = np.empty(len(class_names)), np.empty(len(class_names))
+    for c, name in enumerate(class_names):
+        own = losses[labels == c]
+        if own.size == 0:
+            raise ValueError(
+                f"The holdout split has no samples of class {c} ('{name}'); PaRCE needs the "
+                "loss distribution of every class."
+            )
+        mu[c], sigma[c] = own.mean(), own.std()
+    # a constant loss (one sample) would divide by zero; a tiny floor keeps Φ well defined
+    return mu, np.maximum(sigma, 1e-12)
+
+
+def _require(models: PerceptionModels, net: str, who: str) -> torch.nn.Module:
+    found = getattr(models, net, None) if models is not None else None
+    if found is None:
+        raise ValueError(f"{who} needs PerceptionModels with an {net}; got none.")
+    return found
+
+
+def _softmax(classifier: torch.nn.Module, x: torch.Tensor) -> torch.Tensor:
+    return classifier(x).double().softmax(dim=1)
+
+
+# --- overall ---------------------------------------------------------------------------
+@dataclass
+class ParceParams:
+    """Attributes:
+    z: the z-score of the confidence value (Φ⁻¹(0.95) for the paper's N = 95).
+    calibrate_z: pick z on the holdout split instead (grid 0..5, step 0.05).
+    """
+
+    z: float = Z_95
+    calibrate_z: bool = False
+
+
+class ParceOverall(OverallEstimator):
+    """PaRCE overall competency: a probability in [0, 1] per image (higher = more competent)."""
+
+    Params = ParceParams
+    probabilistic: ClassVar[bool] = True
+
+    def _losses_and_probs(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        models = self.models_
+        reconstruction = models.autoencoder(x)
+        losses = (reconstruction - x).pow(2).mean(dim=(1, 2, 3)).double()
+        return losses, _softmax(models.classifier, x)
+
+    def _fit(self, models: PerceptionModels, train: ImageSet, holdout: ImageSet) -> None:
+        _require(models, "autoencoder", "PaRCE")
+        losses, probs = [], []
+        with torch.no_grad():
+            for start in range(0, len(holdout), FIT_BATCH):
+                x = to_tensor(holdout.images[start : start + FIT_BATCH])
+                loss, prob = self._losses_and_probs(x)
+                losses.append(loss)
+                probs.append(prob)
+        losses_t, probs_t = torch.cat(losses), torch.cat(probs)
+        self.mu_, self.sigma_ = class_statistics(
+            losses_t.numpy(), holdout.labels, models.class_names or holdout.class_names
+        )
+        self.z_ = self.params.z
+        if self.params.calibrate_z:
+            accuracy = float((probs_t.argmax(dim=1).numpy() == holdout.labels).mean())
+            mu, sigma = torch.from_numpy(self.mu_), torch.from_numpy(self.sigma_)
+            means = [
+                float(parce_competency(losses_t, probs_t, mu, sigma, float(z)).mean())
+                for z in Z_GRID
+            ]
+            self.z_ = float(Z_GRID[int(np.argmin(np.abs(np.array(means) - accuracy)))])
+
+    def _score(self, x: torch.Tensor) -> torch.Tensor:
+        losses, probs = self._losses_and_probs(x)
+        mu, sigma = torch.from_numpy(self.mu_), torch.from_numpy(self.sigma_)
+        return parce_competency(losses, probs, mu, sigma, self.z_)
+
+
+# --- regional --------------------------------------------------------------------------
+@dataclass
+class ParceRegionalParams(SegmenterParams):
+    """Segmenter settings (quoted at 240×320, scaled by area) plus:
+
+    Attributes:
+        z: the z-score of the confidence value.
+        grouping: ``"colour"`` inpaints all mutually non-touching segments in one pass
+            (fast); ``"segment"`` gives every segment a pass of its own (the reference).
+        smoothing: ``"none"`` (evaluation), ``"average"`` or ``"min"`` pooling of the map.
+        smoothing_kernel: pooling kernel as a fraction of the image height (31/240 in the
+            reference navigation code); rounded to an odd number of pixels.
+        pass_batch: inpainting passes per forward call (bounds memory).
+    """
+
+    z: float = Z_95
+    grouping: str = "colour"
+    smoothing: str = "none"
+    smoothing_kernel: float = 31 / 240
+    pass_batch: int = 256
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for key, allowed in (
+            ("grouping", ("colour", "segment")),
+            ("smoothing", ("none", "average", "min")),
+        ):
+            if getattr(self, key) not in allowed:
+                raise ValueError(f"{key} must be one of {allowed}, got {getattr(self, key)!r}.")
+        if not 0 < self.smoothing_kernel <= 1 or self.pass_batch < 1:
+            raise ValueError("smoothing_kernel must be in (0, 1] and pass_batch ≥ 1.")
+
+
+def smooth_map(maps: torch.Tensor, method: str, kernel_fraction: float) -> torch.Tensor:
+    """Average or min pooling (stride 1, same size) of maps ``(B, H, W)``."""
+    if method == "none":
+        return maps
+    kernel = max(1, round(kernel_fraction * maps.shape[1])) // 2 * 2 + 1
+    x = maps.unsqueeze(1)
+    if method == "average":
+        x = F.avg_pool2d(x, kernel, stride=1, padding=kernel // 2, count_include_pad=False)
+    else:
+        x = -F.max_pool2d(-x, kernel, stride=1, padding=kernel // 2)
+    return x.squeeze(1)
+
+
+class ParceRegional(RegionalMapper):
+    """PaRCE regional competency map: per-segment probabilities in [0, 1]."""
+
+    Params = ParceRegionalParams
+    probabilistic: ClassVar[bool] = True
+
+    @property
+    def _segmenter(self) -> SegmenterParams:
+        names = {f.name for f in fields(SegmenterParams)}
+        return SegmenterParams(**{k: v for k, v in self.get_params().items() if k in names})
+
+    def segment_losses(self, x: torch.Tensor) -> list[tuple[torch.Tensor, torch.Tensor]]:
+        """(segment labels ``(H, W)``, hole loss per segment ``(S,)``) of each image.
+
+        One rule for fitting and mapping: the same segments, the same passes, the same loss.
+        """
+        inpainter = _require(self.models_, "inpainter", "PaRCE regional")
+        group = colour_segments if self.params.grouping == "colour" else one_per_segment
+        frames = []
+        for image in x:
+            labels = segment(image.permute(1, 2, 0).numpy(), self._segmenter)
+            masked, pixel_pass = masked_passes(
+                image, torch.from_numpy(labels), torch.from_numpy(group(labels))
+            )
+            frames.append((image, torch.from_numpy(labels), masked, pixel_pass))
+        # every pass of every frame through the inpainter together, in bounded chunks
+        inputs = torch.cat([masked for _, _, masked, _ in frames])
+        outputs = torch.cat([inpainter(chunk) for chunk in inputs.split(self.params.pass_batch)])
+        results, start = [], 0
+        for image, labels, masked, pixel_pass in frames:
+            reconstructions = outputs[start : start + len(masked)]
+            start += len(masked)
+            errors = hole_error(reconstructions, image, pixel_pass).double()
+            results.append((labels, segment_means(errors, labels)))
+        return results
+
+    def _fit(self, models: PerceptionModels, train: ImageSet, holdout: ImageSet) -> None:
+        losses, labels = [], []
+        with torch.no_grad():
+            for start in range(0, len(holdout), FIT_BATCH):
+                x = to_tensor(holdout.images[start : start + FIT_BATCH])
+                for i, (_, segment_loss) in enumerate(self.segment_losses(x)):
+                    losses.append(segment_loss.numpy())
+                    labels.append(np.full(len(segment_loss), holdout.labels[start + i]))
+        self.mu_, self.sigma_ = class_statistics(
+            np.concatenate(losses),
+            np.concatenate(labels),
+            models.class_names or holdout.class_names,
+        )
+
+    def _map(self, x: torch.Tensor) -> torch.Tensor:
+        probs = _softmax(self.models_.classifier, x)
+        mu, sigma = torch.from_numpy(self.mu_), torch.from_numpy(self.sigma_)
+        maps = []
+        for prob, (labels, losses) in zip(probs, self.segment_losses(x), strict=True):
+            scores = parce_probability(
+                losses, prob.expand(len(losses), -1), mu, sigma, self.params.z
+            )
+            maps.append(scores[labels])
+        return smooth_map(torch.stack(maps), self.params.smoothing, self.params.smoothing_kernel)

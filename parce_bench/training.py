@@ -1,0 +1,315 @@
+"""Training of the perception networks, with early stopping, seeds and the artifact cache.
+
+:func:`load_models` is the entry point: it returns the classifier, autoencoder and inpainter
+for a profile, a seed and a dataset, training them on first use (with progress bars) and
+loading the cached state dicts (``weights_only=True``) afterwards.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+from collections.abc import Callable, Iterator
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+from tqdm.auto import tqdm
+
+from parce_bench.cache import ArtifactCache, atomic_write_json, load_state_dict
+from parce_bench.config import ProfileConfig
+from parce_bench.data import ImageSet
+from parce_bench.images import to_tensor
+from parce_bench.interfaces import PerceptionModels
+from parce_bench.models import Autoencoder, Classifier
+from parce_bench.segmentation import SegmenterParams, colour_segments, segment_batch
+
+#: Bump when the architectures or the training recipe change, so old artifacts are rebuilt.
+MODELS_VERSION = 1
+#: Evaluation batch size of helper passes (no gradients, bounded memory).
+EVAL_BATCH = 256
+
+
+@dataclass
+class TrainConfig:
+    """How one network is trained.
+
+    Attributes:
+        epochs: maximum epochs.
+        batch_size: minibatch size.
+        patience: stop after this many epochs without a better holdout loss (best is kept).
+        learning_rate: Adam's step size (1e-3 in the reference).
+        seed: seeds initial weights and batch order.
+    """
+
+    epochs: int = 30
+    batch_size: int = 64
+    patience: int = 4
+    learning_rate: float = 1e-3
+    seed: int = 0
+
+    @classmethod
+    def from_profile(cls, profile: ProfileConfig, seed: int, epochs: int | None = None):
+        """The profile's training sizes (``epochs`` overrides the profile's)."""
+        return cls(
+            epochs=profile.epochs if epochs is None else epochs,
+            batch_size=profile.batch_size,
+            patience=profile.patience,
+            seed=seed,
+        )
+
+
+Batch = tuple[torch.Tensor, ...]
+
+
+def _fit(
+    net: nn.Module,
+    loss_fn: Callable[[nn.Module, Batch], torch.Tensor],
+    train_batches: Callable[[np.random.Generator], Iterator[Batch]],
+    holdout_batches: Callable[[], Iterator[Batch]],
+    config: TrainConfig,
+    desc: str,
+) -> tuple[nn.Module, list[dict[str, float]]]:
+    """Adam training with early stopping on the holdout loss; returns the best net + history."""
+    optimizer = torch.optim.Adam(net.parameters(), lr=config.learning_rate)
+    rng = np.random.default_rng(config.seed)
+    best_loss, best_state, stale, history = float("inf"), None, 0, []
+    bar = tqdm(range(config.epochs), desc=desc, unit="epoch")
+    for epoch in bar:
+        net.train()
+        total, count = 0.0, 0
+        for batch in train_batches(rng):
+            optimizer.zero_grad()
+            loss = loss_fn(net, batch)
+            loss.backward()
+            optimizer.step()
+            total, count = total + loss.item() * len(batch[0]), count + len(batch[0])
+        net.eval()
+        with torch.no_grad():
+            held = [(float(loss_fn(net, b)), len(b[0])) for b in holdout_batches()]
+        holdout_loss = sum(v * n for v, n in held) / sum(n for _, n in held)
+        history.append({"epoch": epoch, "train": total / count, "holdout": holdout_loss})
+        bar.set_postfix(train=f"{total / count:.4f}", holdout=f"{holdout_loss:.4f}")
+        if holdout_loss < best_loss:
+            best_loss, best_state, stale = holdout_loss, copy.deepcopy(net.state_dict()), 0
+        else:
+            stale += 1
+            if stale >= config.patience:
+                break
+    net.load_state_dict(best_state)
+    return net.eval(), history
+
+
+def _batches(
+    arrays: tuple[np.ndarray, ...], batch_size: int, rng: np.random.Generator | None
+) -> Iterator[Batch]:
+    """Minibatches of aligned arrays (shuffled when ``rng`` is given); images → float tensors."""
+    order = np.arange(len(arrays[0])) if rng is None else rng.permutation(len(arrays[0]))
+    for start in range(0, len(order), batch_size):
+        index = order[start : start + batch_size]
+        yield tuple(
+            to_tensor(a[index]) if a.ndim == 4 else torch.from_numpy(a[index]) for a in arrays
+        )
+
+
+def _check_trainable(train: ImageSet, holdout: ImageSet) -> None:
+    for name, split in (("train", train), ("holdout", holdout)):
+        if len(split) == 0:
+            raise ValueError(f"The {name} split is empty; training needs images.")
+        if np.any(split.labels < 0):
+            raise ValueError(f"The {name} split holds OOD images (label -1); use ID images only.")
+
+
+def train_classifier(train: ImageSet, holdout: ImageSet, config: TrainConfig) -> Classifier:
+    """Train a :class:`Classifier` on ID images with cross-entropy on its logits."""
+    _check_trainable(train, holdout)
+    torch.manual_seed(config.seed)
+    net = Classifier(len(train.class_names), train.image_size)
+
+    def loss(net: nn.Module, batch: Batch) -> torch.Tensor:
+        return F.cross_entropy(net(batch[0]), batch[1])
+
+    arrays, held = (train.images, train.labels), (holdout.images, holdout.labels)
+    net, _ = _fit(
+        net,
+        loss,
+        lambda rng: _batches(arrays, config.batch_size, rng),
+        lambda: _batches(held, EVAL_BATCH, None),
+        config,
+        f"classifier (seed {config.seed})",
+    )
+    return net
+
+
+def train_autoencoder(train: ImageSet, holdout: ImageSet, config: TrainConfig) -> Autoencoder:
+    """Train an :class:`Autoencoder` (MSE of the reconstruction, input in [0, 1])."""
+    _check_trainable(train, holdout)
+    torch.manual_seed(config.seed)
+    net = Autoencoder(train.image_size)
+
+    def loss(net: nn.Module, batch: Batch) -> torch.Tensor:
+        return F.mse_loss(net(batch[0]), batch[0])
+
+    net, _ = _fit(
+        net,
+        loss,
+        lambda rng: _batches((train.images,), config.batch_size, rng),
+        lambda: _batches((holdout.images,), EVAL_BATCH, None),
+        config,
+        "autoencoder",
+    )
+    return net
+
+
+def _masked_examples(
+    images: np.ndarray, segmenter: SegmenterParams, rng: np.random.Generator
+) -> np.ndarray:
+    """One hole per image: a random colour group of its segments → masks ``(N, H, W)`` bool."""
+    labels = segment_batch(images, segmenter)
+    holes = np.zeros(labels.shape, dtype=bool)
+    for i, image_labels in enumerate(labels):
+        colours = colour_segments(image_labels)
+        holes[i] = colours[image_labels] == rng.integers(colours.max() + 1)
+    return holes
+
+
+def train_inpainter(
+    autoencoder: Autoencoder,
+    train: ImageSet,
+    holdout: ImageSet,
+    config: TrainConfig,
+    segmenter: SegmenterParams,
+) -> Autoencoder:
+    """Fine-tune a copy of ``autoencoder`` to fill holes (segments set to 1.0).
+
+    The loss is the squared error over the hole's pixels only — what PaRCE's regional score
+    measures (the reference trained on whole-image MSE but scored the hole). Holes are the
+    same colour groups of Felzenszwalb segments that the mapper inpaints together.
+    """
+    _check_trainable(train, holdout)
+    net = copy.deepcopy(autoencoder)
+    rng = np.random.default_rng(config.seed)
+    # one fixed set of holes per image and split, segmented once (Felzenszwalb is the slow part)
+    train_holes = _masked_examples(train.images, segmenter, rng)
+    holdout_holes = _masked_examples(holdout.images, segmenter, rng)
+
+    def loss(net: nn.Module, batch: Batch) -> torch.Tensor:
+        images, holes = batch
+        hole = holes.unsqueeze(1)
+        output = net(images.masked_fill(hole, 1.0))
+        squared = (output - images).pow(2).masked_fill(~hole, 0.0)
+        return squared.sum() / (hole.sum() * 3).clamp(min=1)
+
+    net, _ = _fit(
+        net,
+        loss,
+        lambda rng: _batches((train.images, train_holes), config.batch_size, rng),
+        lambda: _batches((holdout.images, holdout_holes), EVAL_BATCH, None),
+        config,
+        "inpainter",
+    )
+    return net
+
+
+# --- helpers used by estimators and evaluation -------------------------------------------
+def predict_logits(classifier: nn.Module, images: np.ndarray) -> torch.Tensor:
+    """Logits of ``images`` in evaluation batches."""
+    with torch.no_grad():
+        return torch.cat([classifier(b[0]) for b in _batches((images,), EVAL_BATCH, None)])
+
+
+def accuracy(classifier: nn.Module, split: ImageSet) -> float:
+    """Share of ``split`` the classifier labels correctly."""
+    predicted = predict_logits(classifier, split.images).argmax(dim=1).numpy()
+    return float(np.mean(predicted == split.labels))
+
+
+# --- the cached set of models ------------------------------------------------------------
+def data_fingerprint(*splits: ImageSet) -> str:
+    """SHA-256 of the images and labels of ``splits``: the data part of the models' cache key."""
+    digest = hashlib.sha256()
+    for split in splits:
+        digest.update(np.ascontiguousarray(split.images).tobytes())
+        digest.update(np.ascontiguousarray(split.labels).tobytes())
+    return digest.hexdigest()[:16]
+
+
+def models_config(profile: ProfileConfig, seed: int, splits: dict[str, ImageSet]) -> dict:
+    """Exactly what determines the trained models (their cache key)."""
+    return {
+        "version": MODELS_VERSION,
+        "seed": seed,
+        "epochs": profile.epochs,
+        "inpainter_epochs": profile.inpainter_epochs,
+        "batch_size": profile.batch_size,
+        "patience": profile.patience,
+        "segmenter": asdict(SegmenterParams()),
+        "class_names": list(splits["train"].class_names),
+        "data": data_fingerprint(splits["train"], splits["holdout"]),
+    }
+
+
+def load_models(
+    profile: ProfileConfig,
+    seed: int,
+    splits: dict[str, ImageSet],
+    cache: ArtifactCache | None = None,
+) -> PerceptionModels:
+    """Classifier, autoencoder and inpainter for ``splits``: trained once, then cached.
+
+    Args:
+        profile: training sizes (epochs, batch size, patience).
+        seed: seeds the weights and batch order.
+        splits: at least ``"train"`` and ``"holdout"`` (ID images).
+        cache: where artifacts live (default: :class:`ArtifactCache` at its default root).
+    """
+    missing = {"train", "holdout"} - set(splits)
+    if missing:
+        raise KeyError(f"load_models needs splits {sorted(missing)}; got {sorted(splits)}.")
+    train, holdout = splits["train"], splits["holdout"]
+    cache = cache or ArtifactCache()
+    config = models_config(profile, seed, splits)
+
+    def build(folder: Path) -> None:
+        base = TrainConfig.from_profile(profile, seed)
+        classifier = train_classifier(train, holdout, base)
+        autoencoder = train_autoencoder(train, holdout, base)
+        inpaint = TrainConfig.from_profile(profile, seed, epochs=profile.inpainter_epochs)
+        inpainter = (
+            train_inpainter(autoencoder, train, holdout, inpaint, SegmenterParams())
+            if profile.inpainter_epochs > 0
+            else copy.deepcopy(autoencoder)
+        )
+        for name, net in (
+            ("classifier", classifier),
+            ("autoencoder", autoencoder),
+            ("inpainter", inpainter),
+        ):
+            torch.save(net.state_dict(), folder / f"{name}.pt")
+        atomic_write_json(
+            folder / "meta.json",
+            {"image_size": list(train.image_size), "class_names": list(train.class_names)},
+        )
+
+    folder = cache.get_or_build("models", config, build)
+    meta = json.loads((folder / "meta.json").read_text())
+    image_size = tuple(meta["image_size"])
+    classifier = Classifier(len(meta["class_names"]), image_size)
+    autoencoder, inpainter = Autoencoder(image_size), Autoencoder(image_size)
+    for name, net in (
+        ("classifier", classifier),
+        ("autoencoder", autoencoder),
+        ("inpainter", inpainter),
+    ):
+        net.load_state_dict(load_state_dict(folder / f"{name}.pt"))
+    return PerceptionModels(
+        classifier=classifier,
+        autoencoder=autoencoder,
+        inpainter=inpainter,
+        class_names=list(meta["class_names"]),
+        image_size=image_size,
+    ).eval()
