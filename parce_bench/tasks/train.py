@@ -1,11 +1,34 @@
-"""``task=train`` — not built yet (issue #4)."""
+"""``task=train``: train (or load the cached) classifier, autoencoder and inpainter.
+
+Prints the test accuracy and the number of misclassified test images (the
+correct–misclassified pair of the evaluation needs some) and writes them to results.json.
+"""
 
 from __future__ import annotations
 
+from typing import Any
+
 from omegaconf import DictConfig
 
-from parce_bench.tasks import NotBuiltError
+from parce_bench.perception import load_splits_for
+from parce_bench.results import update_results
+from parce_bench.tasks import RunContext
+from parce_bench.training import accuracy, load_models
 
 
-def run(cfg: DictConfig, ctx: object) -> None:
-    raise NotBuiltError("task=train is not built yet (tracked in issue #4).")
+def run(cfg: DictConfig, ctx: RunContext) -> dict[str, Any]:
+    splits = load_splits_for(ctx, int(cfg.seed))
+    models = load_models(ctx.profile, int(cfg.seed), splits, ctx.cache)
+    test = splits["test"]
+    share = accuracy(models.classifier, test)
+    section = {
+        "test_accuracy": share,
+        "misclassified": int(round((1 - share) * len(test))),
+        "test_images": len(test),
+    }
+    print(
+        f"classifier test accuracy {share:.3f} "
+        f"({section['misclassified']} of {len(test)} test images misclassified)"
+    )
+    update_results(ctx.output_dir, {"training": section}, cfg)
+    return section

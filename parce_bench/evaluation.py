@@ -1,0 +1,159 @@
+"""The paper's evaluation of an overall estimator and a regional mapper (its appendix tables).
+
+Overall: test images are split into correctly classified (C) and misclassified (M) ones; OOD
+images (O) form the third group; each pair C–M, C–O, M–O gets KS distance, AUROC and
+FPR@95TPR from :func:`parce_bench.metrics.compare_groups` (positive = the less competent
+group), each from its own two samples. Regional: all pixels of ID test images vs unfamiliar
+pixels of OOD images, and familiar vs unfamiliar pixels of OOD images, with the simulator's
+exact masks (never the estimator's own segments). Time: seconds per image at batch size 1,
+median, with the torch thread count beside it.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+
+from parce_bench.data import ImageSet
+from parce_bench.interfaces import OverallEstimator, RegionalMapper
+from parce_bench.metrics import compare_groups
+from parce_bench.reports import Table
+from parce_bench.training import predict_logits
+
+OVERALL_PAIRS = {
+    "correct_vs_misclassified": ("correct", "misclassified"),
+    "correct_vs_ood": ("correct", "ood"),
+    "misclassified_vs_ood": ("misclassified", "ood"),
+}
+REGIONAL_PAIRS = {
+    "id_vs_unfamiliar": ("id", "unfamiliar"),
+    "familiar_vs_unfamiliar": ("familiar", "unfamiliar"),
+}
+PAIR_LABELS = {
+    "correct_vs_misclassified": "C–M",
+    "correct_vs_ood": "C–O",
+    "misclassified_vs_ood": "M–O",
+    "id_vs_unfamiliar": "ID–U",
+    "familiar_vs_unfamiliar": "F–U",
+}
+
+
+@dataclass
+class EvaluationConfig:
+    """Attributes:
+    batch_size: images per call when computing scores and maps.
+    timing_images: images timed one by one for the seconds-per-image median.
+    """
+
+    batch_size: int = 64
+    timing_images: int = 50
+
+
+def compare_or_empty(competent: np.ndarray, less_competent: np.ndarray) -> dict[str, Any]:
+    """:func:`compare_groups`, or None metrics when a group is empty (e.g. no misclassified)."""
+    if competent.size == 0 or less_competent.size == 0:
+        return {
+            "ks": None,
+            "auroc": None,
+            "fpr95": None,
+            "n": [int(competent.size), int(less_competent.size)],
+        }
+    return compare_groups(competent, less_competent)
+
+
+def batched(fn: Callable[[np.ndarray], np.ndarray], images: np.ndarray, size: int) -> np.ndarray:
+    """``fn`` over ``images`` in chunks of ``size``, concatenated."""
+    return np.concatenate([fn(images[i : i + size]) for i in range(0, len(images), size)])
+
+
+def seconds_per_image(fn: Callable[[np.ndarray], np.ndarray], images: np.ndarray) -> float:
+    """Median wall time of ``fn`` on one image at a time (batch size 1)."""
+    fn(images[:1])  # warm-up: first-call allocations are not the steady state
+    times = []
+    for image in images:
+        start = time.perf_counter()
+        fn(image[None])
+        times.append(time.perf_counter() - start)
+    return float(np.median(times))
+
+
+def _cap(split: ImageSet, limit: int | None) -> ImageSet:
+    return split if limit is None else split.subset(slice(0, limit))
+
+
+def evaluate_overall(
+    estimator: OverallEstimator,
+    classifier: torch.nn.Module,
+    test: ImageSet,
+    ood: ImageSet,
+    config: EvaluationConfig | None = None,
+) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """The overall section of results.json and the scores of each group."""
+    config = config or EvaluationConfig()
+    predicted = predict_logits(classifier, test.images).argmax(dim=1).numpy()
+    correct = predicted == test.labels
+    id_scores = batched(estimator.score, test.images, config.batch_size)
+    groups = {
+        "correct": id_scores[correct],
+        "misclassified": id_scores[~correct],
+        "ood": batched(estimator.score, ood.images, config.batch_size),
+    }
+    section: dict[str, Any] = {
+        pair: compare_or_empty(groups[a], groups[b]) for pair, (a, b) in OVERALL_PAIRS.items()
+    }
+    timed = np.concatenate([test.images, ood.images])[: config.timing_images]
+    section["seconds_per_image"] = seconds_per_image(estimator.score, timed)
+    section["threads"] = torch.get_num_threads()
+    section["accuracy"] = float(correct.mean())
+    section["misclassified"] = int((~correct).sum())
+    return section, groups
+
+
+def evaluate_regional(
+    mapper: RegionalMapper,
+    test: ImageSet,
+    ood: ImageSet,
+    config: EvaluationConfig | None = None,
+) -> tuple[dict[str, Any], dict[str, np.ndarray], np.ndarray]:
+    """The regional section of results.json, the pixel scores of each group and OOD maps."""
+    config = config or EvaluationConfig()
+    if ood.masks is None:
+        raise ValueError("Regional evaluation needs the OOD split's unfamiliar-pixel masks.")
+    id_maps = batched(mapper.map, test.images, config.batch_size)
+    ood_maps = batched(mapper.map, ood.images, config.batch_size)
+    groups = {
+        "id": id_maps.ravel(),
+        "familiar": ood_maps[~ood.masks],
+        "unfamiliar": ood_maps[ood.masks],
+    }
+    section: dict[str, Any] = {
+        pair: compare_or_empty(groups[a], groups[b]) for pair, (a, b) in REGIONAL_PAIRS.items()
+    }
+    timed = np.concatenate([test.images, ood.images])[: config.timing_images]
+    section["seconds_per_image"] = seconds_per_image(mapper.map, timed)
+    section["threads"] = torch.get_num_threads()
+    return section, groups, ood_maps
+
+
+def metrics_table(title: str, rows: dict[str, dict[str, Any]], pairs: dict[str, Any]) -> Table:
+    """One row per method: KS, AUROC, FPR@95TPR for each pair, then time and threads."""
+    columns = ["Method"]
+    best = {}
+    for pair in pairs:
+        label = PAIR_LABELS[pair]
+        columns += [f"{label} KS", f"{label} AUROC", f"{label} FPR95"]
+        best.update({f"{label} KS": "max", f"{label} AUROC": "max", f"{label} FPR95": "min"})
+    columns += ["s/image", "threads"]
+    table = Table(title, columns, best=best)
+    for name, section in rows.items():
+        row: list[Any] = [name]
+        for pair in pairs:
+            row += [section[pair]["ks"], section[pair]["auroc"], section[pair]["fpr95"]]
+        row += [section["seconds_per_image"], section["threads"]]
+        table.rows.append(row)
+    return table

@@ -1,0 +1,118 @@
+"""The perception side of a run: data, trained models and the fitted estimator and mapper.
+
+:func:`prepare_perception` is shared by ``task=evaluate`` and ``task=navigate``: it loads
+(or builds) the dataset and the models, creates the estimator and mapper named in
+``cfg.estimator`` / ``cfg.mapper`` (a ``name`` plus the plugin's ``Params`` fields), fits them
+and caches the fitted state through the plugins' own ``save`` / ``load``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from omegaconf import DictConfig, OmegaConf
+
+from parce_bench.cache import ArtifactCache, config_hash
+from parce_bench.config import ConfigError, to_dataclass
+from parce_bench.data import ImageSet
+from parce_bench.interfaces import OverallEstimator, PerceptionModels, RegionalMapper
+from parce_bench.registry import Registry, estimators, mappers
+from parce_bench.training import load_models, models_config
+
+if TYPE_CHECKING:
+    from parce_bench.tasks import RunContext
+
+#: Bump when fitting changes in a way that old cached fits must not be reused.
+FIT_VERSION = 1
+
+
+@dataclass
+class Perception:
+    """Everything a task needs to score images.
+
+    Attributes:
+        splits: ``train``, ``holdout``, ``test`` (ID) and ``ood`` image sets.
+        models: the trained networks.
+        estimator: the fitted overall estimator.
+        mapper: the fitted regional mapper.
+    """
+
+    splits: dict[str, ImageSet]
+    models: PerceptionModels
+    estimator: OverallEstimator
+    mapper: RegionalMapper
+
+
+def plugin_from_config(registry: Registry, node: DictConfig | dict | None, where: str) -> Any:
+    """Instantiate the plugin a config node names (``name`` + its Params fields)."""
+    data = OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) else node
+    data = dict(data or {})
+    if "name" not in data:
+        raise ConfigError(
+            f"'{where}' has no name; choose one with {where}=<name> "
+            f"({', '.join(registry.names())})."
+        )
+    cls = registry.get(str(data.pop("name")))
+    try:
+        params = to_dataclass(data, cls.Params, where)
+    except ValueError as error:  # a Params __post_init__ check
+        raise ConfigError(f"Bad value in '{where}': {error}") from error
+    return cls(params)
+
+
+def fit_cached(
+    plugin: Any,
+    name: str,
+    models: PerceptionModels,
+    splits: dict[str, ImageSet],
+    cache: ArtifactCache,
+    models_key: str,
+) -> Any:
+    """Fit ``plugin`` on train/holdout, or load the fit cached for the same models and params."""
+    if not plugin.requires_fit:
+        return plugin.fit(models, splits["train"], splits["holdout"])
+    kind = "mapper" if isinstance(plugin, RegionalMapper) else "estimator"
+    config = {
+        "version": FIT_VERSION,
+        "kind": kind,
+        "name": name,
+        "params": asdict(plugin.params),
+        "models": models_key,
+    }
+
+    def build(folder: Path) -> None:
+        plugin.fit(models, splits["train"], splits["holdout"]).save(folder / "plugin.pt")
+
+    folder = cache.get_or_build(f"fitted_{kind}", config, build)
+    return type(plugin).load(folder / "plugin.pt", models)
+
+
+def load_splits_for(ctx: RunContext, seed: int) -> dict[str, ImageSet]:
+    """The profile's dataset (built on first use by the simulator)."""
+    from parce_bench.datasets import load_dataset
+
+    return load_dataset(ctx.profile, seed=seed, cache=ctx.cache)
+
+
+def prepare_perception(
+    cfg: DictConfig, ctx: RunContext, splits: dict[str, ImageSet] | None = None
+) -> Perception:
+    """Data, models, fitted estimator and mapper for ``cfg`` (``splits`` overrides the data)."""
+    seed = int(cfg.seed)
+    estimator = plugin_from_config(estimators, cfg.get("estimator"), "estimator")
+    mapper = plugin_from_config(mappers, cfg.get("mapper"), "mapper")
+    if splits is None:
+        splits = load_splits_for(ctx, seed)
+    missing = {"train", "holdout", "test", "ood"} - set(splits)
+    if missing:
+        raise ValueError(f"The dataset lacks split(s) {sorted(missing)}.")
+    models = load_models(ctx.profile, seed, splits, ctx.cache)
+    key = config_hash(models_config(ctx.profile, seed, splits))
+    return Perception(
+        splits=splits,
+        models=models,
+        estimator=fit_cached(estimator, cfg.estimator.name, models, splits, ctx.cache, key),
+        mapper=fit_cached(mapper, cfg.mapper.name, models, splits, ctx.cache, key),
+    )

@@ -1,0 +1,158 @@
+"""PaRCE and the baselines: the formula, novelty ordering, bad input, helpers."""
+
+import numpy as np
+import pytest
+import torch
+from scipy.stats import norm
+
+from parce_bench.estimators.ood_baselines import MCDropoutEstimator
+from parce_bench.estimators.padim import PadimMap
+from parce_bench.estimators.parce import (
+    ParceOverall,
+    ParceRegional,
+    class_statistics,
+    parce_competency,
+    smooth_map,
+)
+from parce_bench.images import ImageInputError
+from parce_bench.interfaces import NotFittedError, PerceptionModels
+from parce_bench.metrics import auroc
+from parce_bench.registry import estimators
+from parce_bench.segmentation import colour_segments, segment_means
+
+
+def test_parce_formula_matches_a_direct_numpy_computation():
+    rng = np.random.default_rng(0)
+    mu, sigma = np.array([0.01, 0.02, 0.05]), np.array([0.002, 0.01, 0.02])
+    losses = np.array([0.005, 0.02, 0.04, 0.2])
+    logits = rng.normal(size=(4, 3))
+    p = np.exp(logits) / np.exp(logits).sum(axis=1, keepdims=True)
+    z = 1.2
+    expected = p.max(axis=1) * np.array(
+        [
+            sum(p[i, c] * (1 - norm.cdf((losses[i] - 2 * mu[c]) / sigma[c] - z)) for c in range(3))
+            for i in range(4)
+        ]
+    )
+    got = parce_competency(
+        torch.from_numpy(losses),
+        torch.from_numpy(p),
+        torch.from_numpy(mu),
+        torch.from_numpy(sigma),
+        z,
+    )
+    np.testing.assert_allclose(got.numpy(), expected, rtol=1e-10)
+
+
+def test_class_statistics_use_ddof_0_and_need_every_class():
+    mu, sigma = class_statistics(np.array([1.0, 3.0, 5.0]), np.array([0, 0, 1]), ["a", "b"])
+    np.testing.assert_allclose(mu, [2.0, 5.0])
+    assert sigma[0] == pytest.approx(1.0) and sigma[1] > 0
+    with pytest.raises(ValueError, match="class 1 \\('b'\\)"):
+        class_statistics(np.array([1.0]), np.array([0]), ["a", "b"])
+
+
+def test_novel_object_lowers_parce_overall(models, splits):
+    parce = ParceOverall().fit(models, splits["train"], splits["holdout"])
+    id_scores, ood_scores = parce.score(splits["test"].images), parce.score(splits["ood"].images)
+    assert id_scores.min() >= 0 and ood_scores.max() <= 1
+    assert auroc(id_scores, ood_scores) > 0.95
+    assert np.median(ood_scores) < np.median(id_scores)
+
+
+@pytest.mark.parametrize("grouping", ["colour", "segment"])
+def test_novel_object_lowers_parce_regional(models, splits, grouping):
+    mapper = ParceRegional(grouping=grouping).fit(models, splits["train"], splits["holdout"])
+    ood = splits["ood"]
+    maps = mapper.map(ood.images)
+    id_maps = mapper.map(splits["test"].images[:12])
+    assert auroc(id_maps.ravel(), maps[ood.masks]) > 0.85
+    assert maps[ood.masks].mean() < maps[~ood.masks].mean()
+
+
+def test_colour_grouping_keeps_the_quality_of_one_pass_per_segment(models, splits):
+    """The fast grouping (non-touching segments share a pass) must not lose quality."""
+    ood, test = splits["ood"], splits["test"].images[:12]
+    quality = {}
+    for grouping in ("colour", "segment"):
+        mapper = ParceRegional(grouping=grouping).fit(models, splits["train"], splits["holdout"])
+        quality[grouping] = auroc(mapper.map(test).ravel(), mapper.map(ood.images)[ood.masks])
+    assert quality["colour"] >= quality["segment"] - 0.03
+
+
+def test_parce_bad_input_and_unfitted_use(models, splits):
+    parce = ParceOverall()
+    with pytest.raises(NotFittedError):
+        parce.score(splits["test"].images[:1])
+    parce.fit(models, splits["train"], splits["holdout"])
+    with pytest.raises(ImageInputError, match="NaN"):
+        parce.score(np.full((1, 32, 40, 3), np.nan, dtype=np.float32))
+    with pytest.raises(ImageInputError, match="32×40"):
+        parce.score(np.zeros((1, 48, 64, 3), dtype=np.uint8))
+    with pytest.raises(ValueError, match="autoencoder"):
+        ParceOverall().fit(
+            PerceptionModels(classifier=models.classifier), splits["train"], splits["holdout"]
+        )
+
+
+def test_bad_parameters_fail_clearly():
+    with pytest.raises(ValueError, match="smoothing must be one of"):
+        ParceRegional(smoothing="median")
+    with pytest.raises(TypeError, match="has no parameter"):
+        estimators.create("knn", neighbours=3)
+
+
+def test_knn_k_is_configurable_and_checked(models, splits):
+    few = splits["train"].subset(slice(0, 8))
+    with pytest.raises(ValueError, match="k=50"):
+        estimators.create("knn").fit(models, few, splits["holdout"])
+    knn = estimators.create("knn", k=3).fit(models, few, splits["holdout"])
+    assert knn.score(splits["test"].images[:2]).shape == (2,)
+
+
+def test_mc_dropout_leaves_the_shared_model_alone(models, splits):
+    before = [p.clone() for p in models.classifier.parameters()]
+    mcd = MCDropoutEstimator(samples=5).fit(models, splits["train"], splits["holdout"])
+    scores = mcd.score(splits["test"].images[:3])
+    assert not models.classifier.training
+    assert all(
+        torch.equal(a, b) for a, b in zip(before, models.classifier.parameters(), strict=True)
+    )
+    # dropout is really sampled: the MC mean differs from the deterministic softmax
+    softmax = estimators.create("softmax").fit(models, splits["train"], splits["holdout"])
+    assert not np.allclose(scores, softmax.score(splits["test"].images[:3]))
+
+
+def test_smoothing_min_is_a_lower_envelope():
+    maps = torch.rand(2, 16, 20, dtype=torch.float64)
+    low = smooth_map(maps, "min", 0.2)
+    mean = smooth_map(maps, "average", 0.2)
+    assert low.shape == maps.shape and (low <= maps).all()
+    assert (low <= mean + 1e-12).all()
+    assert torch.equal(smooth_map(maps, "none", 0.2), maps)
+
+
+def test_touching_segments_never_share_a_colour():
+    labels = np.array([[0, 0, 1, 1], [2, 2, 1, 3], [2, 4, 4, 3]])
+    colours = colour_segments(labels)
+    for a, b in [(0, 1), (0, 2), (1, 3), (2, 4), (1, 2), (4, 3), (1, 4)]:
+        assert colours[a] != colours[b]
+    assert colours.max() + 1 < 5  # fewer passes than segments
+
+
+def test_segment_means_match_a_loop():
+    labels = torch.tensor([[0, 0, 1], [2, 1, 1]])
+    values = torch.tensor([[1.0, 3.0, 2.0], [5.0, 4.0, 6.0]], dtype=torch.float64)
+    np.testing.assert_allclose(segment_means(values, labels).numpy(), [2.0, 4.0, 5.0])
+
+
+def test_padim_streaming_statistics_match_the_full_computation(models, splits):
+    train = splits["train"].subset(slice(0, 40))
+    padim = PadimMap(channels=8, regularization=0.01).fit(models, train, splits["holdout"])
+    with torch.no_grad():
+        emb = padim._embed(torch.from_numpy(train.images).permute(0, 3, 1, 2).float() / 255)
+    emb = emb.flatten(2).permute(2, 0, 1).double().numpy()  # (P, N, d)
+    np.testing.assert_allclose(padim.mean_, emb.mean(axis=1), rtol=1e-5, atol=1e-6)
+    position = 7
+    cov = np.cov(emb[position].T) + 0.01 * np.eye(8)
+    np.testing.assert_allclose(padim.precision_[position], np.linalg.inv(cov), rtol=1e-3, atol=1e-3)

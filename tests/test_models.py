@@ -1,0 +1,82 @@
+"""Perception networks and their training: shapes, accuracy, the inpainter, caching."""
+
+import time
+
+import numpy as np
+import pytest
+import torch
+
+from parce_bench.data import ImageSet
+from parce_bench.images import to_tensor
+from parce_bench.models import Autoencoder, Classifier
+from parce_bench.segmentation import SegmenterParams, colour_segments, segment
+from parce_bench.training import TrainConfig, accuracy, load_models, train_classifier
+
+
+def test_shapes_of_the_networks():
+    x = torch.rand(2, 3, 32, 40)
+    net = Classifier(4, (32, 40))
+    assert net(x).shape == (2, 4)
+    assert net.features(x).shape == (2, 128)
+    assert [m.shape[1:] for m in net.feature_maps(x)] == [(32, 16, 20), (64, 8, 10), (64, 4, 5)]
+    out = Autoencoder((32, 40))(x)
+    assert out.shape == x.shape and out.min() >= 0 and out.max() <= 1
+
+
+def test_image_size_must_suit_the_conv_stack():
+    with pytest.raises(ValueError, match="multiples of 8"):
+        Classifier(4, (30, 40))
+
+
+def test_trained_classifier_is_accurate(models, splits):
+    assert models.image_size == (32, 40)
+    assert models.class_names == splits["train"].class_names
+    assert accuracy(models.classifier, splits["test"]) >= 0.9
+
+
+def test_inpainter_fills_holes_better_than_the_autoencoder(models, splits):
+    """The inpainter is trained on the hole's loss; the plain autoencoder never saw holes."""
+    images = splits["holdout"].images[:16]
+    x = to_tensor(images)
+    holes = []
+    for image in images:
+        labels = segment(image, SegmenterParams())
+        holes.append(colour_segments(labels)[labels] == 0)
+    hole = torch.from_numpy(np.stack(holes)).unsqueeze(1)
+    masked = x.masked_fill(hole, 1.0)
+
+    def hole_loss(net):
+        with torch.no_grad():
+            error = (net(masked) - x).pow(2).masked_fill(~hole, 0)
+        return float(error.sum() / (hole.sum() * 3))
+
+    assert hole_loss(models.inpainter) < hole_loss(models.autoencoder)
+
+
+def test_models_are_cached(splits, quick_profile, models):
+    start = time.perf_counter()
+    again = load_models(quick_profile, seed=0, splits=splits)
+    assert time.perf_counter() - start < 2.0  # loaded, not retrained (4 epochs take longer)
+    for a, b in zip(again.classifier.parameters(), models.classifier.parameters(), strict=True):
+        assert torch.equal(a, b)
+
+
+def test_training_refuses_ood_images(splits):
+    ood = splits["ood"]
+    with pytest.raises(ValueError, match="OOD images"):
+        train_classifier(ood, splits["holdout"], TrainConfig(epochs=1))
+
+
+def test_load_models_names_missing_splits(quick_profile, splits):
+    with pytest.raises(KeyError, match="holdout"):
+        load_models(quick_profile, 0, {"train": splits["train"]})
+
+
+def test_same_seed_same_weights(splits):
+    small = ImageSet(
+        splits["train"].images[:32], splits["train"].labels[:32], splits["train"].class_names
+    )
+    config = TrainConfig(epochs=1, batch_size=16, seed=3)
+    a = train_classifier(small, splits["holdout"], config)
+    b = train_classifier(small, splits["holdout"], config)
+    assert all(torch.equal(p, q) for p, q in zip(a.parameters(), b.parameters(), strict=True))
