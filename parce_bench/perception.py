@@ -91,8 +91,14 @@ def fit_cached(
 
 def load_splits_for(ctx: RunContext, seed: int) -> dict[str, ImageSet]:
     """The profile's dataset (built on first use by the simulator)."""
-    from parce_bench.datasets import load_dataset
+    try:
+        from parce_bench.datasets import load_dataset
+    except ImportError as error:
+        from parce_bench.tasks import NotBuiltError
 
+        raise NotBuiltError(
+            f"The dataset module is missing ({error}); it comes with the simulator (issue #3)."
+        ) from error
     return load_dataset(ctx.profile, seed=seed, cache=ctx.cache)
 
 

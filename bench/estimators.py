@@ -1,0 +1,138 @@
+"""Speed (and optionally quality) of every registered estimator and mapper, side by side.
+
+    python bench/estimators.py --profile default --threads 2            # speed
+    python bench/estimators.py --profile default --threads 2 --quality  # + evaluation tables
+
+Speed: latency per frame at batch size 1 (median over ``--frames`` frames) and throughput at
+batch size 64 (frames per second, best of ``--repeats``), each also as a ratio to ``softmax``
+measured in the same run, with ``torch.get_num_threads()`` printed beside them. Quality: the
+evaluation tables (DESIGN §4 metrics) of every plugin on the same data and models. The
+plugins are fitted with their default parameters (fits are cached like in ``task=evaluate``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from parce_bench.cache import ArtifactCache, config_hash
+from parce_bench.config import ProfileConfig, to_dataclass
+from parce_bench.evaluation import (
+    OVERALL_PAIRS,
+    REGIONAL_PAIRS,
+    evaluate_overall,
+    evaluate_regional,
+    metrics_table,
+    seconds_per_image,
+)
+from parce_bench.perception import fit_cached
+from parce_bench.registry import estimators, mappers
+from parce_bench.reports import Table
+from parce_bench.training import load_models, models_config
+
+THROUGHPUT_BATCH = 64
+
+
+def load_profile(name: str) -> ProfileConfig:
+    """A profile preset from conf/profile/<name>.yaml."""
+    from importlib import resources
+
+    import yaml
+
+    text = (resources.files("parce_bench.conf") / "profile" / f"{name}.yaml").read_text()
+    return to_dataclass(yaml.safe_load(text), ProfileConfig, "profile")
+
+
+def throughput(fn, images: np.ndarray, repeats: int) -> float:
+    """Frames per second at batch size 64 (best of ``repeats``)."""
+    batch = np.resize(images, (THROUGHPUT_BATCH, *images.shape[1:]))
+    fn(batch[:2])  # warm-up
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn(batch)
+        best = min(best, time.perf_counter() - start)
+    return THROUGHPUT_BATCH / best
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--profile", default="default")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--frames", type=int, default=40, help="frames timed at batch 1")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--quality", action="store_true", help="also the evaluation tables")
+    parser.add_argument("--only", nargs="*", help="plugin names to run (default: all)")
+    parser.add_argument("--out", type=Path, default=Path("bench_results"))
+    args = parser.parse_args()
+
+    torch.set_num_threads(args.threads)
+    from parce_bench.datasets import load_dataset
+
+    profile = load_profile(args.profile)
+    cache = ArtifactCache()
+    splits = load_dataset(profile, seed=args.seed, cache=cache)
+    models = load_models(profile, args.seed, splits, cache)
+    key = config_hash(models_config(profile, args.seed, splits))
+    test, ood = splits["test"], splits["ood"]
+    if profile.eval_images is not None:
+        test, ood = (
+            test.subset(slice(0, profile.eval_images)),
+            ood.subset(slice(0, profile.eval_images)),
+        )
+    frames = np.concatenate([test.images[: args.frames // 2], ood.images[: args.frames // 2]])
+
+    quality: dict[str, dict] = {"estimator": {}, "mapper": {}}
+    plugins = [("estimator", n) for n in estimators.names()] + [
+        ("mapper", n) for n in mappers.names()
+    ]
+    plugins = [p for p in plugins if not args.only or p[1] in args.only or p[1] == "softmax"]
+    speeds = {}
+    for kind, name in tqdm(plugins, desc="plugins"):
+        registry = estimators if kind == "estimator" else mappers
+        plugin = fit_cached(registry.create(name), name, models, splits, cache, key)
+        fn = plugin.score if kind == "estimator" else plugin.map
+        speeds[(kind, name)] = (seconds_per_image(fn, frames), throughput(fn, frames, args.repeats))
+        if args.quality:
+            if kind == "estimator":
+                quality[kind][name] = evaluate_overall(plugin, models.classifier, test, ood)[0]
+            else:
+                quality[kind][name] = evaluate_regional(plugin, test, ood)[0]
+
+    reference_latency, reference_fps = speeds[("estimator", "softmax")]
+    threads = torch.get_num_threads()
+    table = Table(
+        f"Speed at {profile.image_height}×{profile.image_width}, {threads} torch threads "
+        "(ratios: to softmax, same run)",
+        ["Kind", "Name", "ms/frame (batch 1)", "× softmax", "frames/s (batch 64)", "÷ softmax"],
+        digits=2,
+    )
+    for (kind, name), (latency, fps) in speeds.items():
+        table.rows.append(
+            [kind, name, latency * 1000, latency / reference_latency, fps, reference_fps / fps]
+        )
+    print(table.to_markdown())
+    print(f"torch.get_num_threads() = {threads}")
+    table.write(args.out, "speed")
+    if args.quality:
+        tables = {
+            "quality_overall": metrics_table(
+                f"Overall competency, {profile.name} profile", quality["estimator"], OVERALL_PAIRS
+            ),
+            "quality_regional": metrics_table(
+                f"Regional competency, {profile.name} profile", quality["mapper"], REGIONAL_PAIRS
+            ),
+        }
+        for stem, quality_table in tables.items():
+            quality_table.write(args.out, stem)
+            print(quality_table.to_markdown())
+
+
+if __name__ == "__main__":
+    main()
