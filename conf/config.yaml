@@ -29,6 +29,11 @@ navigation:
   gif: true
   gif_frames: 40
   plots: true
+# Your own images instead of the simulator's (ImageFolder layout: ID/<class>/*, OOD/*,
+# optional OOD_masks/*; see parce_bench/datasets.py); null = render them in the simulator.
+data_dir: null
+# Image labels: simulator (exact ground-truth classes) | clusters (features → PCA → k-means).
+data_labels: simulator
 # For task=report: the multirun folder to aggregate.
 sweep_dir: null
 

@@ -103,3 +103,27 @@ def perception(models, splits):
     """(models, train, holdout, check_images) for the conformance kit."""
     check = np.concatenate([splits["test"].images[:3], splits["ood"].images[:3]])
     return models, splits["train"], splits["holdout"], check
+
+
+@pytest.fixture(scope="session")
+def sim_quick_profile():
+    """The quick profile (conf/profile/quick.yaml) as a ProfileConfig."""
+    from importlib import resources
+
+    import yaml
+
+    from parce_bench.config import ProfileConfig, to_dataclass
+
+    text = (resources.files("parce_bench.conf") / "profile" / "quick.yaml").read_text()
+    return to_dataclass(yaml.safe_load(text), ProfileConfig, "profile")
+
+
+@pytest.fixture(scope="session")
+def quick_dataset(sim_quick_profile):
+    """The quick profile's simulator dataset (seed 0): {train, holdout, test, ood} ImageSets.
+
+    Built once per test session through the artifact cache (about 30 s on 2 cores).
+    """
+    from parce_bench.datasets import load_dataset
+
+    return load_dataset(sim_quick_profile, seed=0, progress=False)

@@ -1,5 +1,7 @@
 """The Gymnasium env: API contract, determinism, collisions, masks, camera projection."""
 
+import dataclasses
+
 import gymnasium as gym
 import numpy as np
 import pybullet as p
@@ -107,6 +109,37 @@ def test_collision_with_an_astronaut_is_reported_and_episode_goes_on():
     env.close()
 
 
+def test_waypoints_goal_rollover_and_time_limit_end_episodes_as_documented():
+    scenario = Scenario(
+        name="short", start=(0.0, 0.0, 0.0), waypoints=((1.5, 0.0), (3.5, 0.0)), time_limit=20.0
+    )
+    env = sim.make_env(scenario, camera_every=1000, **SMALL)
+    env.reset(seed=0)
+    indices, terminated = [], False
+    while not terminated:
+        _, _, terminated, truncated, info = env.step((0.8, 0.0))
+        indices.append(info["waypoint_index"])
+        assert not truncated
+    assert indices[0] == 0 and indices[-1] == 1 and info["distance_to_goal"] < 1.0
+    assert info["sim_time"] < 8.0 and not info["rollover"]
+    # Upside down: rollover ends the episode.
+    env.reset(seed=0)
+    x, y, _ = env.scenario.start
+    env.world.client.resetBasePositionAndOrientation(
+        env.rover.body, [x, y, 1.0], p.getQuaternionFromEuler([np.pi, 0, 0])
+    )
+    for _ in range(10):
+        _, _, terminated, _, info = env.step((0.0, 0.0))
+    assert info["rollover"] and terminated
+    env.close()
+    limited = dataclasses.replace(scenario, name="limited", time_limit=1.0)
+    env = sim.make_env(limited, camera_every=1000, **SMALL)
+    env.reset(seed=0)
+    ends = [env.step((0.0, 0.0))[3] for _ in range(10)]
+    assert ends == [False] * 9 + [True]
+    env.close()
+
+
 def test_unfamiliar_mask_is_exactly_the_objects_pixels():
     env = sim.make_env("astro1", **SMALL)
     env.reset(seed=0)
@@ -152,8 +185,20 @@ def test_projected_rover_points_land_where_the_renderer_draws_them():
         assert rows.size > 0, "marker not drawn"
         (u, v), in_front = camera.project_rover_points(np.array([forward, left, up]))
         assert in_front
-        assert abs(cols.mean() + 0.5 - u) < 1.5 and abs(rows.mean() + 0.5 - v) < 1.5
+        assert abs(cols.mean() + 0.5 - u) < 0.75 and abs(rows.mean() + 0.5 - v) < 0.75
         client.removeBody(marker)
+    env.close()
+
+
+def test_the_mast_camera_never_sees_the_rover_itself():
+    env = sim.make_env("astro1", rover_visuals=True, **SMALL)
+    env.reset(seed=0)
+    for heading in np.linspace(0.0, 2 * np.pi, 4, endpoint=False):
+        x, y, _ = env.scenario.start
+        env.world.client.resetBasePositionAndOrientation(
+            env.rover.body, [x, y, 0.3], p.getQuaternionFromEuler([0, 0, heading])
+        )
+        assert not np.any(env.render_camera().segmentation == env.rover.body)
     env.close()
 
 
@@ -173,6 +218,8 @@ def test_bad_input_gets_clear_errors():
         )
     with pytest.raises(ConfigError, match="Unknown simulator option"):
         sim.make_env("astro1", camera_evry=3)
+    with pytest.raises(ConfigError, match="Unknown simulator rover option"):
+        sim.make_env("astro1", rover={"torque": 3})
     with pytest.raises(ConfigError, match="Unknown object kind 'robot'"):
         Scenario.from_dict(
             {
@@ -182,6 +229,21 @@ def test_bad_input_gets_clear_errors():
                 "obstacles": [{"kind": "robot", "x": 1, "y": 1}],
             }
         )
+
+
+def test_hydra_scenario_group_composes_to_scenarios():
+    from hydra import compose, initialize_config_module
+
+    from parce_bench.app import register_configs
+
+    register_configs()
+    with initialize_config_module(config_module="parce_bench.conf", version_base="1.3"):
+        default = compose("config")
+        one = compose("config", overrides=["scenario=ladder2", "scenario.time_limit=60"])
+    assert [s.name for s in scenarios_from_config(default.scenario)] == sim.scenario_names()
+    (ladder2,) = scenarios_from_config(one.scenario)
+    assert ladder2.name == "ladder2" and ladder2.time_limit == 60.0
+    assert len(ladder2.obstacles) == 6 and ladder2.obstacles[0].kind == "ladder"
 
 
 def test_scenario_all_means_the_five_paper_scenarios():
