@@ -25,7 +25,11 @@ def test_quick_dataset_splits_sizes_balance_and_masks(quick_dataset, sim_quick_p
     assert abs(len(train) / n_id - 0.72) < 0.02 and abs(len(holdout) / n_id - 0.18) < 0.02
     for split in (train, holdout, test, ood):
         assert split.class_names == list(CLASS_NAMES)
-        assert split.images.shape[1:] == (sim_quick_profile.image_height, sim_quick_profile.image_width, 3)
+        assert split.images.shape[1:] == (
+            sim_quick_profile.image_height,
+            sim_quick_profile.image_width,
+            3,
+        )
     counts = np.bincount(np.concatenate([train.labels, holdout.labels, test.labels]), minlength=8)
     assert counts.min() > 0 and counts.max() <= 2 * counts.min()
     for split in (train, holdout, test):
