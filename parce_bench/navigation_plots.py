@@ -111,10 +111,14 @@ def plot_trajectories(
 
 
 def _paths_in_image(camera: CameraModel, frame: PlanningFrame) -> tuple[np.ndarray, np.ndarray]:
-    """Pixel coordinates ``(N, K + 1, 2)`` of the sampled paths and which points are visible."""
+    """Pixel coordinates ``(N, K + 1, 2)`` of the sampled paths and which are in front.
+
+    Points below the image (the ground just ahead of the rover) are kept: the axes clip them,
+    so short paths still show where they head.
+    """
     paths = frame.plan.info["paths"]
     uv, in_front = camera.project_ground_points(to_rover_frame(paths[..., :2], frame.state))
-    return uv, in_front & camera.in_image(uv)
+    return uv, in_front
 
 
 def write_planning_gif(
