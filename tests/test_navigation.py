@@ -171,3 +171,30 @@ def test_bad_navigation_option_is_a_clear_error(tmp_path):
     result = _navigate(tmp_path / "bad", "+navigation.speedup=2", "scenario=astro1")
     assert result.returncode == 2
     assert "speedup" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_non_probabilistic_scores_get_thresholds_calibrated_on_holdout_id(models, splits):
+    from parce_bench.navigation import NavigationConfig
+    from parce_bench.planners.competency import calibrate_threshold, smooth_map
+    from parce_bench.registry import estimators, mappers
+    from parce_bench.tasks.navigate import thresholds
+
+    energy = estimators.create("energy").fit(models, splits["train"], splits["holdout"])
+    recon = mappers.create("reconstruction").fit(models, splits["train"], splits["holdout"])
+    assert not energy.probabilistic and not recon.probabilistic
+    holdout = splits["holdout"].images
+    parts = {"estimator": energy, "mapper": recon, "holdout": holdout}
+    planner = planners.create("trajectory_both")
+    used = thresholds(planner, parts, NavigationConfig(threshold_share=0.9))
+    scores = energy.score(holdout)
+    assert used["overall"] == pytest.approx(calibrate_threshold(scores, 0.9))
+    assert np.mean(scores > used["overall"]) == pytest.approx(0.9, abs=0.05)
+    assert used["overall_source"].startswith("calibrated")
+    kernel = int(round(planner.params.smooth_fraction * holdout.shape[1])) | 1
+    pixels = np.stack([smooth_map(m, kernel) for m in recon.map(holdout)])
+    assert used["regional"] == pytest.approx(calibrate_threshold(pixels, 0.9))
+    # a probabilistic estimator keeps the paper's 0.8; a configured threshold wins
+    parts["estimator"] = estimators.create("none")
+    assert thresholds(planner, parts, NavigationConfig())["overall"] == 0.8
+    fixed = planners.create("trajectory_both", regional_threshold=0.3)
+    assert thresholds(fixed, parts, NavigationConfig())["regional_source"] == "configured"

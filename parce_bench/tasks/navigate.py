@@ -93,8 +93,8 @@ def thresholds(planner: Any, parts: dict[str, Any], nav: NavigationConfig) -> di
     ):
         if configured is not None:
             out[kind], out[f"{kind}_source"] = float(configured), "configured"
-        elif plugin is None or plugin.probabilistic or not used:
-            source = "oracle" if nav.oracle else "probabilistic"
+        elif nav.oracle or not used or plugin is None or plugin.probabilistic:
+            source = "oracle" if nav.oracle else "probabilistic" if used else "unused"
             out[kind], out[f"{kind}_source"] = PROBABILISTIC_THRESHOLD, source
         else:
             holdout = parts["holdout"]
