@@ -46,7 +46,13 @@ def smooth_map(competency_map: np.ndarray, kernel: int) -> np.ndarray:
 
 
 class CompetencySource:
-    """Overall and regional competency of observations, with cumulative timings."""
+    """Overall and regional competency of observations, with cumulative timings.
+
+    ``exact`` sources (the oracle) give maps that need no denoising, so planners do not
+    smooth them; smoothing an exact mask would only inflate the obstacles.
+    """
+
+    exact: bool = False
 
     def __init__(self) -> None:
         self.seconds = {"estimator": 0.0, "mapper": 0.0}
@@ -95,6 +101,8 @@ class OracleCompetency(CompetencySource):
     Overall competency is 0 when any unfamiliar pixel is in view, else 1; the map is
     1 − mask. Both are probabilities, so the paper's 0.8 thresholds apply.
     """
+
+    exact = True
 
     def _mask(self, observation: dict[str, Any]) -> np.ndarray:
         if "unfamiliar_mask" not in observation:
