@@ -218,10 +218,10 @@ class SamplingPlanner(Planner):
         return value
 
     def competency_map(self, observation: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
-        """The regional map, smoothed with the navigation's average pooling (unless exact)."""
+        """The regional map, smoothed with the navigation's average pooling."""
         raw = self.competency_.regional(observation)
         kernel = int(round(self.params.smooth_fraction * raw.shape[0])) | 1  # odd window
-        smoothed = raw if self.competency_.exact else smooth_map(raw, kernel)
+        smoothed = smooth_map(raw, kernel)
         info["map"] = smoothed
         return smoothed
 

@@ -46,13 +46,7 @@ def smooth_map(competency_map: np.ndarray, kernel: int) -> np.ndarray:
 
 
 class CompetencySource:
-    """Overall and regional competency of observations, with cumulative timings.
-
-    ``exact`` sources (the oracle) give maps that need no denoising, so planners do not
-    smooth them; smoothing an exact mask would only inflate the obstacles.
-    """
-
-    exact: bool = False
+    """Overall and regional competency of observations, with cumulative timings."""
 
     def __init__(self) -> None:
         self.seconds = {"estimator": 0.0, "mapper": 0.0}
@@ -101,8 +95,6 @@ class OracleCompetency(CompetencySource):
     Overall competency is 0 when any unfamiliar pixel is in view, else 1; the map is
     1 − mask. Both are probabilities, so the paper's 0.8 thresholds apply.
     """
-
-    exact = True
 
     def _mask(self, observation: dict[str, Any]) -> np.ndarray:
         if "unfamiliar_mask" not in observation:
