@@ -5,7 +5,7 @@
 defaults:
   - estimator: none
   - mapper: none
-  - planner: null
+  - planner: trajectory_both
   - scenario: all
   - profile: default
   - override hydra/launcher: parce_joblib
@@ -19,6 +19,17 @@ trials: null
 # torch intra-op threads (written beside every timing); null = 2 for a single run (the
 # reference machine has 2 cores), 1 per job in a -m sweep (one job per core).
 torch_threads: null
+# task=navigate (parce_bench.navigation.NavigationConfig): oracle = competency from the
+# simulator's exact unfamiliar-pixel mask; threshold_share calibrates non-probabilistic scores.
+navigation:
+  oracle: false
+  threshold_share: 0.95
+  fit_dynamics: true
+  fit_steps: 1500
+  resume: true
+  gif: true
+  gif_frames: 40
+  plots: true
 # Your own images instead of the simulator's (ImageFolder layout: ID/<class>/*, OOD/*,
 # optional OOD_masks/*; see parce_bench/datasets.py); null = render them in the simulator.
 data_dir: null
