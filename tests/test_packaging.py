@@ -1,30 +1,22 @@
 """The distribution: one top-level package, conf/ inside the wheel, works from any folder."""
 
+import shutil
 import subprocess
 import sys
 import zipfile
+from pathlib import Path
 
 
 def test_wheel_has_one_top_level_package_and_ships_conf(tmp_path):
-    from pathlib import Path
-
+    # Build from a copy: an in-tree build leaves a parce_bench.egg-info in the repository
+    # whose stale entry points would shadow the installed ones when run from the repo root.
     root = Path(__file__).resolve().parents[1]
+    source = tmp_path / "source"
+    skip = (".git", ".venv", "build", "*.egg-info", "outputs", "multirun", "__pycache__")
+    shutil.copytree(root, source, ignore=shutil.ignore_patterns(*skip))
+    command = [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q"]
     subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "pip",
-            "wheel",
-            "--no-deps",
-            "--no-build-isolation",
-            "-q",
-            "-w",
-            str(tmp_path),
-            str(root),
-        ],
-        check=True,
-        capture_output=True,
-        timeout=300,
+        [*command, "-w", str(tmp_path), str(source)], check=True, capture_output=True, timeout=300
     )
     (wheel,) = tmp_path.glob("parce_bench-*.whl")
     names = zipfile.ZipFile(wheel).namelist()
