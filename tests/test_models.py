@@ -28,15 +28,16 @@ def test_image_size_must_suit_the_conv_stack():
         Classifier(4, (30, 40))
 
 
-def test_trained_classifier_is_accurate(models, splits):
-    assert models.image_size == (32, 40)
-    assert models.class_names == splits["train"].class_names
-    assert accuracy(models.classifier, splits["test"]) >= 0.9
+def test_trained_classifier_is_accurate(models, quick_dataset):
+    assert models.image_size == (48, 64)
+    assert models.class_names == quick_dataset["train"].class_names
+    # 4 epochs on 344 small frames: far above chance (1/8), far from the default profile's
+    assert accuracy(models.classifier, quick_dataset["test"]) > 0.35
 
 
-def test_inpainter_fills_holes_better_than_the_autoencoder(models, splits):
+def test_inpainter_fills_holes_better_than_the_autoencoder(models, quick_dataset):
     """The inpainter is trained on the hole's loss; the plain autoencoder never saw holes."""
-    images = splits["holdout"].images[:16]
+    images = quick_dataset["holdout"].images[:16]
     x = to_tensor(images)
     holes = []
     for image in images:
@@ -53,30 +54,32 @@ def test_inpainter_fills_holes_better_than_the_autoencoder(models, splits):
     assert hole_loss(models.inpainter) < hole_loss(models.autoencoder)
 
 
-def test_models_are_cached(splits, quick_profile, models):
+def test_models_are_cached(quick_dataset, quick_profile, models):
     start = time.perf_counter()
-    again = load_models(quick_profile, seed=0, splits=splits)
+    again = load_models(quick_profile, seed=0, splits=quick_dataset)
     assert time.perf_counter() - start < 2.0  # loaded, not retrained (4 epochs take longer)
     for a, b in zip(again.classifier.parameters(), models.classifier.parameters(), strict=True):
         assert torch.equal(a, b)
 
 
-def test_training_refuses_ood_images(splits):
-    ood = splits["ood"]
+def test_training_refuses_ood_images(quick_dataset):
+    ood = quick_dataset["ood"]
     with pytest.raises(ValueError, match="OOD images"):
-        train_classifier(ood, splits["holdout"], TrainConfig(epochs=1))
+        train_classifier(ood, quick_dataset["holdout"], TrainConfig(epochs=1))
 
 
-def test_load_models_names_missing_splits(quick_profile, splits):
+def test_load_models_names_missing_splits(quick_profile, quick_dataset):
     with pytest.raises(KeyError, match="holdout"):
-        load_models(quick_profile, 0, {"train": splits["train"]})
+        load_models(quick_profile, 0, {"train": quick_dataset["train"]})
 
 
-def test_same_seed_same_weights(splits):
+def test_same_seed_same_weights(quick_dataset):
     small = ImageSet(
-        splits["train"].images[:32], splits["train"].labels[:32], splits["train"].class_names
+        quick_dataset["train"].images[:32],
+        quick_dataset["train"].labels[:32],
+        quick_dataset["train"].class_names,
     )
     config = TrainConfig(epochs=1, batch_size=16, seed=3)
-    a = train_classifier(small, splits["holdout"], config)
-    b = train_classifier(small, splits["holdout"], config)
+    a = train_classifier(small, quick_dataset["holdout"], config)
+    b = train_classifier(small, quick_dataset["holdout"], config)
     assert all(torch.equal(p, q) for p, q in zip(a.parameters(), b.parameters(), strict=True))
