@@ -52,6 +52,15 @@ class TrainConfig:
     learning_rate: float = 1e-3
     seed: int = 0
 
+    def __post_init__(self) -> None:
+        if self.epochs < 1 or self.batch_size < 1 or self.patience < 1:
+            raise ValueError(
+                "TrainConfig needs epochs, batch_size and patience ≥ 1, got "
+                f"{self.epochs}, {self.batch_size}, {self.patience}."
+            )
+        if not self.learning_rate > 0:
+            raise ValueError(f"learning_rate must be > 0, got {self.learning_rate}.")
+
     @classmethod
     def from_profile(cls, profile: ProfileConfig, seed: int, epochs: int | None = None):
         """The profile's training sizes (``epochs`` overrides the profile's)."""

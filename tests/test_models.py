@@ -83,3 +83,33 @@ def test_same_seed_same_weights(quick_dataset):
     a = train_classifier(small, quick_dataset["holdout"], config)
     b = train_classifier(small, quick_dataset["holdout"], config)
     assert all(torch.equal(p, q) for p, q in zip(a.parameters(), b.parameters(), strict=True))
+
+
+def test_train_config_is_checked():
+    with pytest.raises(ValueError, match="epochs"):
+        TrainConfig(epochs=0)
+
+
+def test_task_train_prints_accuracy_and_misclassified(tmp_path, models):
+    import json
+    import subprocess
+    import sys
+
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "parce_bench",
+            "task=train",
+            "profile=quick",
+            f"hydra.run.dir={tmp_path}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "test images misclassified" in result.stdout
+    training = json.loads((tmp_path / "results.json").read_text())["training"]
+    assert 0 < training["misclassified"] < training["test_images"]
+    assert 0 < training["test_accuracy"] < 1
