@@ -69,6 +69,11 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--quality", action="store_true", help="also the evaluation tables")
     parser.add_argument("--only", nargs="*", help="plugin names to run (default: all)")
+    parser.add_argument(
+        "--grouping",
+        action="store_true",
+        help="regional PaRCE with one pass per segment vs colour groups: quality and speed",
+    )
     parser.add_argument("--out", type=Path, default=Path("bench_results"))
     args = parser.parse_args()
 
@@ -120,6 +125,17 @@ def main() -> None:
     print(table.to_markdown())
     print(f"torch.get_num_threads() = {threads}")
     table.write(args.out, "speed")
+    if args.grouping:
+        rows = {}
+        for grouping in ("colour", "segment"):
+            mapper = mappers.create("parce", grouping=grouping)
+            mapper = fit_cached(mapper, "parce", models, splits, cache, key)
+            rows[f"parce grouping={grouping}"] = evaluate_regional(mapper, test, ood)[0]
+        grouping_table = metrics_table(
+            f"Regional PaRCE, passes per frame, {threads} threads", rows, REGIONAL_PAIRS
+        )
+        grouping_table.write(args.out, "grouping")
+        print(grouping_table.to_markdown())
     if args.quality:
         tables = {
             "quality_overall": metrics_table(
