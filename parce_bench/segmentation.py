@@ -8,7 +8,8 @@ small segments only when fitting.
 
 Segments that do not touch each other are inpainted in the same pass: a greedy colouring of
 the segment adjacency graph groups them, so a frame needs one inpainting pass per colour
-(typically 4–7) instead of one per segment (30–60).
+instead of one per segment (default dataset, 96×128: 3.75 colours vs 14.3 segments on
+average, at most 5 vs 26).
 """
 
 from __future__ import annotations
