@@ -1,16 +1,21 @@
 """Perception networks and their training: shapes, accuracy, the inpainter, caching."""
 
-import time
-
 import numpy as np
 import pytest
 import torch
 
+from parce_bench.cache import ArtifactCache
 from parce_bench.data import ImageSet
 from parce_bench.images import to_tensor
 from parce_bench.models import Autoencoder, Classifier
 from parce_bench.segmentation import SegmenterParams, colour_segments, segment
-from parce_bench.training import TrainConfig, accuracy, load_models, train_classifier
+from parce_bench.training import (
+    TrainConfig,
+    accuracy,
+    load_models,
+    models_config,
+    train_classifier,
+)
 
 
 def test_shapes_of_the_networks():
@@ -55,9 +60,10 @@ def test_inpainter_fills_holes_better_than_the_autoencoder(models, quick_dataset
 
 
 def test_models_are_cached(quick_dataset, quick_profile, models):
-    start = time.perf_counter()
+    folder = ArtifactCache().path("models", models_config(quick_profile, 0, quick_dataset))
+    manifest = (folder / "manifest.json").stat().st_mtime_ns
     again = load_models(quick_profile, seed=0, splits=quick_dataset)
-    assert time.perf_counter() - start < 2.0  # loaded, not retrained (4 epochs take longer)
+    assert (folder / "manifest.json").stat().st_mtime_ns == manifest  # loaded, not rebuilt
     for a, b in zip(again.classifier.parameters(), models.classifier.parameters(), strict=True):
         assert torch.equal(a, b)
 
