@@ -8,7 +8,7 @@ defaults:
   - planner: null
   - scenario: all
   - profile: default
-  - override hydra/launcher: joblib
+  - override hydra/launcher: parce_joblib
   - _self_
 
 # list | data | train | evaluate | navigate | report | pipeline
@@ -16,8 +16,9 @@ task: pipeline
 seed: 0
 # Navigation trials per scenario; null = the profile's `trials`.
 trials: null
-# torch intra-op threads (written beside every timing); null leaves torch's default.
-torch_threads: 2
+# torch intra-op threads (written beside every timing); null = 2 for a single run (the
+# reference machine has 2 cores), 1 per job in a -m sweep (one job per core).
+torch_threads: null
 # Your own images instead of the simulator's (ImageFolder layout: ID/<class>/*, OOD/*,
 # optional OOD_masks/*; see parce_bench/datasets.py); null = render them in the simulator.
 data_dir: null
@@ -29,6 +30,11 @@ sweep_dir: null
 hydra:
   job:
     chdir: false
-  launcher:
-    # one job per core
-    n_jobs: -1
+    config:
+      override_dirname:
+        exclude_keys: [hydra.sweep.dir]
+  sweep:
+    # One folder per combination, named by its overrides, so rerunning a killed sweep with the
+    # same hydra.sweep.dir finds and skips the jobs that completed.
+    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.override_dirname}

@@ -69,6 +69,20 @@ def test_reset_is_deterministic_and_seed_moves_the_jittered_start():
     env.close()
 
 
+def test_envs_coexist_in_one_process():
+    first = sim.make_env("astro1", camera_every=5, **SMALL)
+    second = sim.make_env("astro1", camera_every=5, **SMALL)
+    first.reset(seed=1)
+    second.reset(seed=1)
+    for _ in range(10):  # interleaved steps must not leak between the two PyBullet clients
+        a = first.step((0.7, 0.2))[0]
+        b = second.step((0.7, 0.2))[0]
+        np.testing.assert_array_equal(a["state"], b["state"])
+    second.close()
+    assert first.step((0.7, 0.2))[0]["state"][0] > a["state"][0]  # still alive after close
+    first.close()
+
+
 def test_camera_every_renders_only_when_asked():
     env = sim.make_env("astro1", camera_every=3, **SMALL)
     env.reset(seed=0)
@@ -190,6 +204,18 @@ def test_projected_rover_points_land_where_the_renderer_draws_them():
     env.close()
 
 
+def test_the_mast_camera_never_sees_the_rover_itself():
+    env = sim.make_env("astro1", rover_visuals=True, **SMALL)
+    env.reset(seed=0)
+    for heading in np.linspace(0.0, 2 * np.pi, 4, endpoint=False):
+        x, y, _ = env.scenario.start
+        env.world.client.resetBasePositionAndOrientation(
+            env.rover.body, [x, y, 0.3], p.getQuaternionFromEuler([0, 0, heading])
+        )
+        assert not np.any(env.render_camera().segmentation == env.rover.body)
+    env.close()
+
+
 def test_bad_input_gets_clear_errors():
     with pytest.raises(ConfigError, match="Unknown scenario 'astro3'.*astro1"):
         sim.make_env("astro3")
@@ -217,6 +243,21 @@ def test_bad_input_gets_clear_errors():
                 "obstacles": [{"kind": "robot", "x": 1, "y": 1}],
             }
         )
+
+
+def test_hydra_scenario_group_composes_to_scenarios():
+    from hydra import compose, initialize_config_module
+
+    from parce_bench.app import register_configs
+
+    register_configs()
+    with initialize_config_module(config_module="parce_bench.conf", version_base="1.3"):
+        default = compose("config")
+        one = compose("config", overrides=["scenario=ladder2", "scenario.time_limit=60"])
+    assert [s.name for s in scenarios_from_config(default.scenario)] == sim.scenario_names()
+    (ladder2,) = scenarios_from_config(one.scenario)
+    assert ladder2.name == "ladder2" and ladder2.time_limit == 60.0
+    assert len(ladder2.obstacles) == 6 and ladder2.obstacles[0].kind == "ladder"
 
 
 def test_scenario_all_means_the_five_paper_scenarios():

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import importlib
 import logging
+import os
 import random
 import sys
 from dataclasses import dataclass
@@ -14,13 +15,14 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from parce_bench.cache import ArtifactCache, CorruptArtifactError
 from parce_bench.config import ConfigError, ProfileConfig, to_dataclass
 from parce_bench.images import ImageInputError
 from parce_bench.interfaces import NotFittedError
 from parce_bench.registry import UnknownNameError
+from parce_bench.results import read_results, update_results
 
 log = logging.getLogger("parce_bench")
 
@@ -67,6 +69,14 @@ def output_dir() -> Path:
     return Path.cwd()
 
 
+def in_sweep() -> bool:
+    """Whether this process runs a job of a ``-m`` multirun."""
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    return HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN
+
+
 def seed_everything(seed: int) -> None:
     random.seed(seed)
     np.random.seed(seed)
@@ -76,12 +86,26 @@ def seed_everything(seed: int) -> None:
 def make_context(cfg: DictConfig) -> RunContext:
     profile = to_dataclass(cfg.profile, ProfileConfig, "profile")
     threads = cfg.get("torch_threads")
-    if threads is not None:
-        if int(threads) < 1:
-            raise ConfigError(f"torch_threads must be ≥ 1, got {threads}.")
-        torch.set_num_threads(int(threads))
+    if threads is None:
+        # sweep jobs run one per core: more threads per job would only oversubscribe the cores
+        threads = 1 if in_sweep() else min(2, os.cpu_count() or 1)
+    if int(threads) < 1:
+        raise ConfigError(f"torch_threads must be ≥ 1, got {threads}.")
+    torch.set_num_threads(int(threads))
     seed_everything(int(cfg.seed))
     return RunContext(output_dir=output_dir(), profile=profile, cache=ArtifactCache())
+
+
+#: Tasks whose run folder ends with a complete results.json (so a rerun can skip them).
+RESULT_TASKS = ("evaluate", "navigate", "pipeline")
+
+
+def finished_before(cfg: DictConfig, folder: Path) -> bool:
+    """Whether ``folder`` holds a complete result of exactly this config (a resumed sweep)."""
+    results = read_results(folder)
+    return results.get("status") == "complete" and results.get("config") == (
+        OmegaConf.to_container(cfg, resolve=True)
+    )
 
 
 def run_task(cfg: DictConfig) -> object:
@@ -93,8 +117,17 @@ def run_task(cfg: DictConfig) -> object:
 
             raise UnknownNameError(unknown_name_message("task", name, sorted(TASKS)))
         ctx = make_context(cfg)
+        if name in RESULT_TASKS and finished_before(cfg, ctx.output_dir):
+            log.info("Skipping: %s already holds a complete result of this config.", ctx.output_dir)
+            return read_results(ctx.output_dir)
         module = importlib.import_module(TASKS[name])
-        return module.run(cfg, ctx)
+        if name in RESULT_TASKS:
+            # a rerun into the same folder starts over unless the earlier run completed
+            update_results(ctx.output_dir, {"status": "running"}, cfg)
+        outcome = module.run(cfg, ctx)
+        if name in RESULT_TASKS:
+            update_results(ctx.output_dir, {"status": "complete"}, cfg)
+        return outcome
     except (*USER_ERRORS, NotBuiltError) as error:
         print(f"parce_bench: error: {error}", file=sys.stderr)
         raise SystemExit(2) from error
