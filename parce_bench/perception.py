@@ -89,17 +89,17 @@ def fit_cached(
     return type(plugin).load(folder / "plugin.pt", models)
 
 
-def load_splits_for(ctx: RunContext, seed: int) -> dict[str, ImageSet]:
-    """The profile's dataset (built on first use by the simulator)."""
+def load_splits_for(cfg: DictConfig, ctx: RunContext) -> dict[str, ImageSet]:
+    """The run's dataset (``seed``, ``data_dir``, ``data_labels``; built on first use)."""
     try:
-        from parce_bench.datasets import load_dataset
+        from parce_bench.datasets import dataset_from_config
     except ImportError as error:
         from parce_bench.tasks import NotBuiltError
 
         raise NotBuiltError(
             f"The dataset module is missing ({error}); it comes with the simulator (issue #3)."
         ) from error
-    return load_dataset(ctx.profile, seed=seed, cache=ctx.cache)
+    return dataset_from_config(cfg, ctx.profile, ctx.cache)
 
 
 def prepare_perception(
@@ -110,7 +110,7 @@ def prepare_perception(
     estimator = plugin_from_config(estimators, cfg.get("estimator"), "estimator")
     mapper = plugin_from_config(mappers, cfg.get("mapper"), "mapper")
     if splits is None:
-        splits = load_splits_for(ctx, seed)
+        splits = load_splits_for(cfg, ctx)
     missing = {"train", "holdout", "test", "ood"} - set(splits)
     if missing:
         raise ValueError(f"The dataset lacks split(s) {sorted(missing)}.")

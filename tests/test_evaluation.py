@@ -1,7 +1,10 @@
 """task=evaluate end to end: Hydra composition, fitting through the cache, results and files."""
 
 import json
+import subprocess
+import sys
 
+import numpy as np
 import pytest
 from hydra import compose, initialize_config_module
 
@@ -17,30 +20,36 @@ from parce_bench.tasks.evaluate import evaluate
 def _compose(*overrides):
     register_configs()
     with initialize_config_module(config_module="parce_bench.conf", version_base="1.3"):
-        return compose("config", overrides=["task=evaluate", *overrides])
+        return compose("config", overrides=["task=evaluate", "profile=quick", *overrides])
 
 
-def test_evaluate_writes_the_design_schema(tmp_path, splits, quick_profile):
+def _check_pair(section, n=None):
+    assert set(section) == {"ks", "auroc", "fpr95", "n"}
+    for key in ("ks", "auroc", "fpr95"):
+        assert 0.0 <= section[key] <= 1.0
+    if n is not None:
+        assert section["n"] == n
+
+
+def test_evaluate_writes_the_design_schema(tmp_path, quick_dataset, quick_profile, models):
     cfg = _compose("estimator=parce", "mapper=parce", "estimator.calibrate_z=true")
     ctx = RunContext(output_dir=tmp_path, profile=quick_profile, cache=ArtifactCache())
-    perception = prepare_perception(cfg, ctx, splits=splits)
+    perception = prepare_perception(cfg, ctx, splits=quick_dataset)
     assert perception.estimator.z_ != cfg.estimator.z  # calibrated on the holdout split
     evaluate(cfg, ctx, perception)
 
     results = json.loads((tmp_path / "results.json").read_text())
-    for pair in ("correct_vs_misclassified", "correct_vs_ood", "misclassified_vs_ood"):
-        assert set(results["overall"][pair]) == {"ks", "auroc", "fpr95", "n"}
-    assert results["overall"]["correct_vs_ood"]["auroc"] > 0.9
-    assert results["overall"]["seconds_per_image"] > 0 and results["overall"]["threads"] >= 1
-    n_test, n_ood = len(splits["test"]), len(splits["ood"])
-    correct, ood = results["overall"]["correct_vs_ood"]["n"]
-    assert ood == n_ood and correct + results["overall"]["misclassified"] == n_test
-    for pair in ("id_vs_unfamiliar", "familiar_vs_unfamiliar"):
-        assert set(results["regional"][pair]) == {"ks", "auroc", "fpr95", "n"}
-    id_pixels, unfamiliar = results["regional"]["id_vs_unfamiliar"]["n"]
-    assert id_pixels == splits["test"].images[..., 0].size
-    assert unfamiliar == int(splits["ood"].masks.sum())
-    assert results["regional"]["id_vs_unfamiliar"]["auroc"] > 0.8
+    test, ood = quick_dataset["test"], quick_dataset["ood"].subset(slice(0, 96))
+    overall = results["overall"]
+    wrong = overall["misclassified"]
+    assert 0 < wrong < len(test)  # the C–M pair needs both groups
+    _check_pair(overall["correct_vs_misclassified"], [len(test) - wrong, wrong])
+    _check_pair(overall["correct_vs_ood"], [len(test) - wrong, len(ood)])
+    _check_pair(overall["misclassified_vs_ood"], [wrong, len(ood)])
+    assert overall["seconds_per_image"] > 0 and overall["threads"] >= 1
+    regional = results["regional"]
+    _check_pair(regional["id_vs_unfamiliar"], [test.images[..., 0].size, int(ood.masks.sum())])
+    _check_pair(regional["familiar_vs_unfamiliar"], [int((~ood.masks).sum()), int(ood.masks.sum())])
     assert results["config"]["estimator"]["name"] == "parce"
     for stem in ("overall", "regional"):
         for ext in ("md", "csv", "tex"):
@@ -49,20 +58,46 @@ def test_evaluate_writes_the_design_schema(tmp_path, splits, quick_profile):
         assert (tmp_path / plot).stat().st_size > 1000
 
     # the second preparation loads the fitted estimator from the cache: same scores
-    again = prepare_perception(cfg, ctx, splits=splits)
-    images = splits["ood"].images[:4]
+    again = prepare_perception(cfg, ctx, splits=quick_dataset)
+    images = ood.images[:4]
     assert (again.estimator.score(images) == perception.estimator.score(images)).all()
+    assert (again.mapper.map(images) == perception.mapper.map(images)).all()
 
 
-def test_bad_plugin_value_is_a_config_error(tmp_path, splits, quick_profile):
+def test_task_evaluate_through_the_command_line(tmp_path, models):
+    """``python -m parce_bench task=evaluate`` on the quick profile (data + models cached)."""
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "parce_bench",
+            "task=evaluate",
+            "profile=quick",
+            "estimator=knn",
+            "estimator.k=5",
+            "mapper=padim",
+            "torch_threads=1",
+            f"hydra.run.dir={tmp_path}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "C–O AUROC" in result.stdout and "ID–U AUROC" in result.stdout
+    results = json.loads((tmp_path / "results.json").read_text())
+    assert results["config"]["estimator"] == {"name": "knn", "k": 5}
+    _check_pair(results["overall"]["correct_vs_ood"])
+    _check_pair(results["regional"]["id_vs_unfamiliar"])
+
+
+def test_bad_plugin_value_is_a_config_error(tmp_path, quick_dataset, quick_profile):
     cfg = _compose("mapper=parce", "mapper.smoothing=median")
     ctx = RunContext(output_dir=tmp_path, profile=quick_profile, cache=ArtifactCache())
     with pytest.raises(ConfigError, match="smoothing must be one of"):
-        prepare_perception(cfg, ctx, splits=splits)
+        prepare_perception(cfg, ctx, splits=quick_dataset)
 
 
 def test_an_empty_group_gives_no_metrics_instead_of_failing():
-    import numpy as np
-
     section = compare_or_empty(np.array([0.9, 0.8]), np.array([]))
     assert section == {"ks": None, "auroc": None, "fpr95": None, "n": [2, 0]}

@@ -1,16 +1,21 @@
 """Perception networks and their training: shapes, accuracy, the inpainter, caching."""
 
-import time
-
 import numpy as np
 import pytest
 import torch
 
+from parce_bench.cache import ArtifactCache
 from parce_bench.data import ImageSet
 from parce_bench.images import to_tensor
 from parce_bench.models import Autoencoder, Classifier
 from parce_bench.segmentation import SegmenterParams, colour_segments, segment
-from parce_bench.training import TrainConfig, accuracy, load_models, train_classifier
+from parce_bench.training import (
+    TrainConfig,
+    accuracy,
+    load_models,
+    models_config,
+    train_classifier,
+)
 
 
 def test_shapes_of_the_networks():
@@ -28,15 +33,16 @@ def test_image_size_must_suit_the_conv_stack():
         Classifier(4, (30, 40))
 
 
-def test_trained_classifier_is_accurate(models, splits):
-    assert models.image_size == (32, 40)
-    assert models.class_names == splits["train"].class_names
-    assert accuracy(models.classifier, splits["test"]) >= 0.9
+def test_trained_classifier_is_accurate(models, quick_dataset):
+    assert models.image_size == (48, 64)
+    assert models.class_names == quick_dataset["train"].class_names
+    # 4 epochs on 344 small frames: far above chance (1/8), far from the default profile's
+    assert accuracy(models.classifier, quick_dataset["test"]) > 0.35
 
 
-def test_inpainter_fills_holes_better_than_the_autoencoder(models, splits):
+def test_inpainter_fills_holes_better_than_the_autoencoder(models, quick_dataset):
     """The inpainter is trained on the hole's loss; the plain autoencoder never saw holes."""
-    images = splits["holdout"].images[:16]
+    images = quick_dataset["holdout"].images[:16]
     x = to_tensor(images)
     holes = []
     for image in images:
@@ -53,30 +59,63 @@ def test_inpainter_fills_holes_better_than_the_autoencoder(models, splits):
     assert hole_loss(models.inpainter) < hole_loss(models.autoencoder)
 
 
-def test_models_are_cached(splits, quick_profile, models):
-    start = time.perf_counter()
-    again = load_models(quick_profile, seed=0, splits=splits)
-    assert time.perf_counter() - start < 2.0  # loaded, not retrained (4 epochs take longer)
+def test_models_are_cached(quick_dataset, quick_profile, models):
+    folder = ArtifactCache().path("models", models_config(quick_profile, 0, quick_dataset))
+    manifest = (folder / "manifest.json").stat().st_mtime_ns
+    again = load_models(quick_profile, seed=0, splits=quick_dataset)
+    assert (folder / "manifest.json").stat().st_mtime_ns == manifest  # loaded, not rebuilt
     for a, b in zip(again.classifier.parameters(), models.classifier.parameters(), strict=True):
         assert torch.equal(a, b)
 
 
-def test_training_refuses_ood_images(splits):
-    ood = splits["ood"]
+def test_training_refuses_ood_images(quick_dataset):
+    ood = quick_dataset["ood"]
     with pytest.raises(ValueError, match="OOD images"):
-        train_classifier(ood, splits["holdout"], TrainConfig(epochs=1))
+        train_classifier(ood, quick_dataset["holdout"], TrainConfig(epochs=1))
 
 
-def test_load_models_names_missing_splits(quick_profile, splits):
+def test_load_models_names_missing_splits(quick_profile, quick_dataset):
     with pytest.raises(KeyError, match="holdout"):
-        load_models(quick_profile, 0, {"train": splits["train"]})
+        load_models(quick_profile, 0, {"train": quick_dataset["train"]})
 
 
-def test_same_seed_same_weights(splits):
+def test_same_seed_same_weights(quick_dataset):
     small = ImageSet(
-        splits["train"].images[:32], splits["train"].labels[:32], splits["train"].class_names
+        quick_dataset["train"].images[:32],
+        quick_dataset["train"].labels[:32],
+        quick_dataset["train"].class_names,
     )
     config = TrainConfig(epochs=1, batch_size=16, seed=3)
-    a = train_classifier(small, splits["holdout"], config)
-    b = train_classifier(small, splits["holdout"], config)
+    a = train_classifier(small, quick_dataset["holdout"], config)
+    b = train_classifier(small, quick_dataset["holdout"], config)
     assert all(torch.equal(p, q) for p, q in zip(a.parameters(), b.parameters(), strict=True))
+
+
+def test_train_config_is_checked():
+    with pytest.raises(ValueError, match="epochs"):
+        TrainConfig(epochs=0)
+
+
+def test_task_train_prints_accuracy_and_misclassified(tmp_path, models):
+    import json
+    import subprocess
+    import sys
+
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "parce_bench",
+            "task=train",
+            "profile=quick",
+            f"hydra.run.dir={tmp_path}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "test images misclassified" in result.stdout
+    training = json.loads((tmp_path / "results.json").read_text())["training"]
+    assert 0 < training["misclassified"] < training["test_images"]
+    assert 0 < training["test_accuracy"] < 1

@@ -18,16 +18,16 @@ from parce_bench.sim.rendering import pixel_classes, pixel_world_points
 from parce_bench.sim.terrain import CLASS_INDEX, CLASS_NAMES
 
 
-def test_quick_dataset_splits_sizes_balance_and_masks(quick_dataset, sim_quick_profile):
+def test_quick_dataset_splits_sizes_balance_and_masks(quick_dataset, quick_profile):
     train, holdout, test, ood = (quick_dataset[s] for s in ("train", "holdout", "test", "ood"))
     n_id = len(train) + len(holdout) + len(test)
-    assert n_id == sim_quick_profile.id_images and len(ood) == sim_quick_profile.ood_images
+    assert n_id == quick_profile.id_images and len(ood) == quick_profile.ood_images
     assert abs(len(train) / n_id - 0.72) < 0.02 and abs(len(holdout) / n_id - 0.18) < 0.02
     for split in (train, holdout, test, ood):
         assert split.class_names == list(CLASS_NAMES)
         assert split.images.shape[1:] == (
-            sim_quick_profile.image_height,
-            sim_quick_profile.image_width,
+            quick_profile.image_height,
+            quick_profile.image_width,
             3,
         )
     counts = np.bincount(np.concatenate([train.labels, holdout.labels, test.labels]), minlength=8)
@@ -82,17 +82,17 @@ def test_ood_masks_are_exactly_the_objects_pixels(generator):
     assert all(len(world.objects) == 0 for world in generator.worlds)  # objects removed again
 
 
-def test_dataset_is_cached_and_keyed_on_its_config(quick_dataset, sim_quick_profile):
+def test_dataset_is_cached_and_keyed_on_its_config(quick_dataset, quick_profile):
     cache = ArtifactCache()
-    key = dataset_key(sim_quick_profile, 0)
+    key = dataset_key(quick_profile, 0)
     folder = cache.get("dataset", key)
     assert folder is not None and cache.manifest(folder)["config"]["source"] == "simulator"
-    again = load_dataset(sim_quick_profile, 0, cache, progress=False)
+    again = load_dataset(quick_profile, 0, cache, progress=False)
     np.testing.assert_array_equal(again["train"].images, quick_dataset["train"].images)
-    bigger = dataclasses.replace(sim_quick_profile, image_height=64)
-    assert dataset_key(bigger, 0) != key and dataset_key(sim_quick_profile, 1) != key
+    bigger = dataclasses.replace(quick_profile, image_height=64)
+    assert dataset_key(bigger, 0) != key and dataset_key(quick_profile, 1) != key
     with pytest.raises(ConfigError, match="data_labels must be one of"):
-        dataset_key(sim_quick_profile, 0, labels="kmeans")
+        dataset_key(quick_profile, 0, labels="kmeans")
 
 
 def test_cluster_labels_follow_the_scene_classes(quick_dataset):
@@ -103,7 +103,7 @@ def test_cluster_labels_follow_the_scene_classes(quick_dataset):
     assert adjusted_rand_score(train.labels, clustered.labels) > 0.1
 
 
-def test_bring_your_own_image_folder(tmp_path, quick_dataset, sim_quick_profile):
+def test_bring_your_own_image_folder(tmp_path, quick_dataset, quick_profile):
     train, ood = quick_dataset["train"], quick_dataset["ood"]
     for label in (0, 1):
         folder = tmp_path / "ID" / f"class_{label}"
@@ -117,12 +117,12 @@ def test_bring_your_own_image_folder(tmp_path, quick_dataset, sim_quick_profile)
         Image.fromarray(ood.masks[i].astype(np.uint8) * 255).save(
             tmp_path / "OOD_masks" / f"o{i}.png"
         )
-    splits = load_dataset(sim_quick_profile, 0, data_dir=tmp_path, progress=False)
+    splits = load_dataset(quick_profile, 0, data_dir=tmp_path, progress=False)
     assert splits["train"].class_names == ["class_0", "class_1"]
     assert sum(len(splits[s]) for s in ("train", "holdout", "test")) == 20
     np.testing.assert_array_equal(splits["ood"].masks, ood.masks[:4])
     with pytest.raises(ConfigError, match="needs an ID/<class>/ folder"):
-        load_dataset(sim_quick_profile, 0, data_dir=tmp_path / "OOD")
+        load_dataset(quick_profile, 0, data_dir=tmp_path / "OOD")
 
 
 def test_task_data_prints_summary_and_writes_previews(tmp_path, quick_dataset):

@@ -17,7 +17,7 @@ from parce_bench.training import accuracy, load_models
 
 
 def run(cfg: DictConfig, ctx: RunContext) -> dict[str, Any]:
-    splits = load_splits_for(ctx, int(cfg.seed))
+    splits = load_splits_for(cfg, ctx)
     models = load_models(ctx.profile, int(cfg.seed), splits, ctx.cache)
     test = splits["test"]
     share = accuracy(models.classifier, test)
