@@ -173,16 +173,20 @@ def test_bad_navigation_option_is_a_clear_error(tmp_path):
     assert "speedup" in result.stderr and "Traceback" not in result.stderr
 
 
-def test_non_probabilistic_scores_get_thresholds_calibrated_on_holdout_id(models, splits):
+def test_non_probabilistic_scores_get_thresholds_calibrated_on_holdout_id(models, quick_dataset):
     from parce_bench.navigation import NavigationConfig
     from parce_bench.planners.competency import calibrate_threshold, smooth_map
     from parce_bench.registry import estimators, mappers
     from parce_bench.tasks.navigate import thresholds
 
-    energy = estimators.create("energy").fit(models, splits["train"], splits["holdout"])
-    recon = mappers.create("reconstruction").fit(models, splits["train"], splits["holdout"])
+    energy = estimators.create("energy").fit(
+        models, quick_dataset["train"], quick_dataset["holdout"]
+    )
+    recon = mappers.create("reconstruction").fit(
+        models, quick_dataset["train"], quick_dataset["holdout"]
+    )
     assert not energy.probabilistic and not recon.probabilistic
-    holdout = splits["holdout"].images
+    holdout = quick_dataset["holdout"].images
     parts = {"estimator": energy, "mapper": recon, "holdout": holdout}
     planner = planners.create("trajectory_both")
     used = thresholds(planner, parts, NavigationConfig(threshold_share=0.9))
