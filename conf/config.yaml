@@ -3,8 +3,8 @@
 # presets only. Override anything on the command line, e.g.
 #   python -m parce_bench estimator=knn estimator.k=10 profile=quick task=evaluate
 defaults:
-  - estimator: none
-  - mapper: none
+  - estimator: parce
+  - mapper: parce
   - planner: trajectory_both
   - scenario: all
   - profile: default
