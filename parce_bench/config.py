@@ -83,3 +83,17 @@ def to_dataclass(node: DictConfig | dict[str, Any] | None, cls: type[T], where: 
         return OmegaConf.to_object(merged)
     except OmegaConfBaseException as error:
         raise ConfigError(f"Bad value in '{where}': {error}") from error
+
+
+def load_profile(name: str) -> ProfileConfig:
+    """A shipped profile preset (``conf/profile/<name>.yaml``) as a :class:`ProfileConfig`."""
+    from importlib import resources
+
+    import yaml
+
+    folder = resources.files("parce_bench.conf") / "profile"
+    path = folder / f"{name}.yaml"
+    if not path.is_file():
+        known = sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".yaml"))
+        raise ConfigError(f"Unknown profile '{name}'; known profiles: {', '.join(known)}.")
+    return to_dataclass(yaml.safe_load(path.read_text()), ProfileConfig, f"profile {name}")

@@ -148,3 +148,24 @@ def check_mapper(
     """Run every conformance check on a regional mapper; returns its maps on ``images``."""
     assert isinstance(mapper, RegionalMapper), "check_mapper needs a RegionalMapper"
     return _check_plugin(mapper, models, train, holdout, images, atol)
+
+
+def quick_perception(
+    seed: int = 0,
+) -> tuple[PerceptionModels, ImageSet, ImageSet, np.ndarray]:
+    """Real data and models for checking a plugin: ``(models, train, holdout, images)``.
+
+    The quick profile's simulator dataset and models (built through the artifact cache on
+    first use, a minute or so on 2 cores; ``PARCE_BENCH_CACHE`` chooses where), and six check
+    images: three ID test frames and three OOD frames. Pass them to :func:`check_estimator`
+    or :func:`check_mapper`.
+    """
+    from parce_bench.config import load_profile
+    from parce_bench.datasets import load_dataset
+    from parce_bench.training import load_models
+
+    profile = load_profile("quick")
+    splits = load_dataset(profile, seed=seed, progress=False)
+    models = load_models(profile, seed=seed, splits=splits)
+    images = np.concatenate([splits["test"].images[:3], splits["ood"].images[:3]])
+    return models, splits["train"], splits["holdout"], images

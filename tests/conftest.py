@@ -16,14 +16,9 @@ os.environ["PARCE_BENCH_CACHE"] = os.environ.get("PARCE_BENCH_TEST_CACHE") or te
 @pytest.fixture(scope="session")
 def quick_profile():
     """The quick profile (conf/profile/quick.yaml) as a ProfileConfig."""
-    from importlib import resources
+    from parce_bench.config import load_profile
 
-    import yaml
-
-    from parce_bench.config import ProfileConfig, to_dataclass
-
-    text = (resources.files("parce_bench.conf") / "profile" / "quick.yaml").read_text()
-    return to_dataclass(yaml.safe_load(text), ProfileConfig, "profile")
+    return load_profile("quick")
 
 
 @pytest.fixture(scope="session")

@@ -1,0 +1,106 @@
+"""The main job end to end on the quick profile: sweeps, resume, report, determinism.
+
+These run the real command line (Hydra, joblib launcher, simulator, training, navigation) in
+subprocesses, sharing this session's artifact cache.
+"""
+
+import json
+import os
+import subprocess
+import sys
+
+#: Keys that measure wall-clock time: the only numbers allowed to differ between two runs.
+TIMING_KEYS = {
+    "seconds_per_image",
+    "stage_seconds",
+    "wall_seconds",
+    "seconds",
+    "threads",
+    "real_time_factor",
+}
+
+
+def _run(*args, cwd, env=None):
+    return subprocess.run(
+        [sys.executable, "-m", "parce_bench", *args],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=900,
+        env=env,
+    )
+
+
+def _without_timing(value):
+    if isinstance(value, dict):
+        return {k: _without_timing(v) for k, v in value.items() if k not in TIMING_KEYS}
+    if isinstance(value, list):
+        return [_without_timing(v) for v in value]
+    return value
+
+
+QUICK_NAV = ["profile=quick", "scenario=astro1", "trials=1", "navigation.gif=false"]
+
+
+def test_sweep_then_resume_then_report(tmp_path, models):
+    sweep = [
+        "-m",
+        "task=evaluate",
+        "estimator=softmax,energy",
+        "mapper=none",
+        "profile=quick",
+        "hydra.sweep.dir=sweep",
+    ]
+    first = _run(*sweep, cwd=tmp_path)
+    assert first.returncode == 0, first.stderr[-3000:]
+    jobs = sorted(p for p in (tmp_path / "sweep").iterdir() if p.is_dir())
+    assert len(jobs) == 2
+    for job in jobs:
+        assert json.loads((job / "results.json").read_text())["status"] == "complete"
+    stamps = [(job / "results.json").stat().st_mtime_ns for job in jobs]
+
+    # a killed sweep: one job's result is gone, the other is complete → only one job reruns
+    (jobs[0] / "results.json").unlink()
+    again = _run(*sweep, cwd=tmp_path)
+    assert again.returncode == 0, again.stderr[-3000:]
+    assert (jobs[0] / "results.json").is_file()
+    assert (jobs[1] / "results.json").stat().st_mtime_ns == stamps[1]
+    assert "Skipping" in (jobs[1] / "app.log").read_text()
+
+    report = _run("task=report", f"sweep_dir={tmp_path / 'sweep'}", cwd=tmp_path)
+    assert report.returncode == 0, report.stderr[-3000:]
+    table = (tmp_path / "sweep" / "report" / "overall.md").read_text()
+    assert "| energy |" in table and "| softmax |" in table
+    assert "**" in table  # best values in bold
+    assert (tmp_path / "sweep" / "report" / "overall.tex").is_file()
+
+
+def test_same_command_twice_gives_identical_numbers(tmp_path, models):
+    command = [
+        "task=pipeline",
+        "estimator=parce",
+        "mapper=parce",
+        "planner=trajectory_both",
+        *QUICK_NAV,
+    ]
+    outcomes = []
+    for name in ("a", "b"):
+        result = _run(*command, f"hydra.run.dir={name}", cwd=tmp_path)
+        assert result.returncode == 0, result.stderr[-3000:]
+        assert "Navigation, all scenarios" in result.stdout
+        data = json.loads((tmp_path / name / "results.json").read_text())
+        assert set(data) >= {"overall", "regional", "navigation", "config"}
+        outcomes.append(_without_timing(data))
+    assert outcomes[0] == outcomes[1]
+
+
+def test_fresh_cache_rebuilds_the_same_models_and_numbers(tmp_path, models):
+    """Determinism through the build path too: dataset, training and fitting from scratch."""
+    command = ["task=evaluate", "estimator=parce", "mapper=none", "profile=quick"]
+    outcomes = []
+    for name in ("a", "b"):
+        env = {**os.environ, "PARCE_BENCH_CACHE": str(tmp_path / f"cache_{name}")}
+        result = _run(*command, f"hydra.run.dir={name}", cwd=tmp_path, env=env)
+        assert result.returncode == 0, result.stderr[-3000:]
+        outcomes.append(_without_timing(json.loads((tmp_path / name / "results.json").read_text())))
+    assert outcomes[0] == outcomes[1]
