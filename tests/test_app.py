@@ -86,11 +86,19 @@ def test_bad_config_value_is_one_clear_line(tmp_path):
 
 def test_joblib_sweep_runs_every_job(tmp_path):
     result = _run(
-        "-m", "task=list", "estimator.value=0.5,1.0", "hydra.sweep.dir=sweep", cwd=tmp_path
+        "-m",
+        "task=list",
+        "estimator=none",
+        "estimator.value=0.5,1.0",
+        "hydra.sweep.dir=sweep",
+        cwd=tmp_path,
     )
     assert result.returncode == 0, result.stderr
     jobs = sorted(p.name for p in (tmp_path / "sweep").iterdir() if p.is_dir())
-    assert jobs == ["estimator.value=0.5,task=list", "estimator.value=1.0,task=list"]
+    assert jobs == [
+        "estimator.value=0.5,estimator=none,task=list",
+        "estimator.value=1.0,estimator=none,task=list",
+    ]
 
 
 def test_cluster_launcher_presets_compose(tmp_path):
