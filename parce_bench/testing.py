@@ -10,6 +10,8 @@ checked without new test code; plugin authors run them on theirs.
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -169,3 +171,20 @@ def quick_perception(
     models = load_models(profile, seed=seed, splits=splits)
     images = np.concatenate([splits["test"].images[:3], splits["ood"].images[:3]])
     return models, splits["train"], splits["holdout"], images
+
+
+def run_cli(
+    *args: str,
+    cwd: str | Path | None = None,
+    env: dict[str, str] | None = None,
+    timeout: float = 900,
+) -> subprocess.CompletedProcess:
+    """Run ``python -m parce_bench *args`` in a subprocess, as a user would, capturing output."""
+    return subprocess.run(
+        [sys.executable, "-m", "parce_bench", *map(str, args)],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )

@@ -1,8 +1,5 @@
 """The Hydra app: composition from plugin dataclasses, task=list, unknown names, bad values."""
 
-import subprocess
-import sys
-
 import pytest
 from hydra import compose, initialize_config_module
 from omegaconf import OmegaConf
@@ -10,20 +7,11 @@ from omegaconf import OmegaConf
 from parce_bench.app import check_overrides, register_configs
 from parce_bench.config import ConfigError, ProfileConfig, to_dataclass
 from parce_bench.registry import REGISTRIES
-
-
-def _run(*args, cwd):
-    return subprocess.run(
-        [sys.executable, "-m", "parce_bench", *args],
-        cwd=cwd,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+from parce_bench.testing import run_cli
 
 
 def test_task_list_prints_every_registered_name(tmp_path):
-    result = _run("task=list", cwd=tmp_path)
+    result = run_cli("task=list", cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     lines = set(result.stdout.splitlines())
     for kind, registry in REGISTRIES.items():
@@ -33,7 +21,7 @@ def test_task_list_prints_every_registered_name(tmp_path):
 
 
 def test_unknown_name_fails_with_known_names(tmp_path):
-    result = _run("task=list", "estimator=nonee", cwd=tmp_path)
+    result = run_cli("task=list", "estimator=nonee", cwd=tmp_path)
     assert result.returncode == 2
     assert "Unknown estimator 'nonee'" in result.stderr
     assert "Did you mean 'none'" in result.stderr
@@ -41,7 +29,7 @@ def test_unknown_name_fails_with_known_names(tmp_path):
 
 
 def test_unknown_name_in_a_sweep_fails_before_any_job(tmp_path):
-    result = _run("-m", "task=list", "estimator=none,bogus", cwd=tmp_path)
+    result = run_cli("-m", "task=list", "estimator=none,bogus", cwd=tmp_path)
     assert result.returncode == 2 and "Unknown estimator 'bogus'" in result.stderr
     assert not (tmp_path / "multirun").exists()
 
@@ -79,13 +67,13 @@ def test_profiles_validate():
 
 
 def test_bad_config_value_is_one_clear_line(tmp_path):
-    result = _run("task=list", "torch_threads=0", cwd=tmp_path)
+    result = run_cli("task=list", "torch_threads=0", cwd=tmp_path)
     assert result.returncode == 2 and "torch_threads must be" in result.stderr
     assert "Traceback" not in result.stderr
 
 
 def test_joblib_sweep_runs_every_job(tmp_path):
-    result = _run(
+    result = run_cli(
         "-m",
         "task=list",
         "estimator=none",
@@ -102,14 +90,14 @@ def test_joblib_sweep_runs_every_job(tmp_path):
 
 
 def test_cluster_launcher_presets_compose(tmp_path):
-    slurm = _run("hydra/launcher=parce_slurm", "--cfg", "hydra", cwd=tmp_path)
+    slurm = run_cli("hydra/launcher=parce_slurm", "--cfg", "hydra", cwd=tmp_path)
     assert slurm.returncode == 0, slurm.stderr
     assert "submitit_slurm" in slurm.stdout or "SlurmLauncher" in slurm.stdout
     assert "cpus_per_task: 2" in slurm.stdout
 
 
 def test_report_on_a_folder_without_results(tmp_path):
-    result = _run("task=report", f"sweep_dir={tmp_path}", cwd=tmp_path)
+    result = run_cli("task=report", f"sweep_dir={tmp_path}", cwd=tmp_path)
     assert result.returncode == 2 and "No results.json" in result.stderr
-    result = _run("task=report", cwd=tmp_path)
+    result = run_cli("task=report", cwd=tmp_path)
     assert result.returncode == 2 and "needs sweep_dir" in result.stderr

@@ -6,8 +6,8 @@ subprocesses, sharing this session's artifact cache.
 
 import json
 import os
-import subprocess
-import sys
+
+from parce_bench.testing import run_cli
 
 #: Keys that measure wall-clock time: the only numbers allowed to differ between two runs.
 TIMING_KEYS = {
@@ -18,17 +18,6 @@ TIMING_KEYS = {
     "threads",
     "real_time_factor",
 }
-
-
-def _run(*args, cwd, env=None):
-    return subprocess.run(
-        [sys.executable, "-m", "parce_bench", *args],
-        cwd=cwd,
-        capture_output=True,
-        text=True,
-        timeout=900,
-        env=env,
-    )
 
 
 def _without_timing(value):
@@ -51,7 +40,7 @@ def test_sweep_then_resume_then_report(tmp_path, models):
         "profile=quick",
         "hydra.sweep.dir=sweep",
     ]
-    first = _run(*sweep, cwd=tmp_path)
+    first = run_cli(*sweep, cwd=tmp_path)
     assert first.returncode == 0, first.stderr[-3000:]
     jobs = sorted(p for p in (tmp_path / "sweep").iterdir() if p.is_dir())
     assert len(jobs) == 2
@@ -61,13 +50,13 @@ def test_sweep_then_resume_then_report(tmp_path, models):
 
     # a killed sweep: one job's result is gone, the other is complete → only one job reruns
     (jobs[0] / "results.json").unlink()
-    again = _run(*sweep, cwd=tmp_path)
+    again = run_cli(*sweep, cwd=tmp_path)
     assert again.returncode == 0, again.stderr[-3000:]
     assert (jobs[0] / "results.json").is_file()
     assert (jobs[1] / "results.json").stat().st_mtime_ns == stamps[1]
     assert "Skipping" in (jobs[1] / "app.log").read_text()
 
-    report = _run("task=report", f"sweep_dir={tmp_path / 'sweep'}", cwd=tmp_path)
+    report = run_cli("task=report", f"sweep_dir={tmp_path / 'sweep'}", cwd=tmp_path)
     assert report.returncode == 0, report.stderr[-3000:]
     table = (tmp_path / "sweep" / "report" / "overall.md").read_text()
     assert "| energy |" in table and "| softmax |" in table
@@ -85,7 +74,7 @@ def test_same_command_twice_gives_identical_numbers(tmp_path, models):
     ]
     outcomes = []
     for name in ("a", "b"):
-        result = _run(*command, f"hydra.run.dir={name}", cwd=tmp_path)
+        result = run_cli(*command, f"hydra.run.dir={name}", cwd=tmp_path)
         assert result.returncode == 0, result.stderr[-3000:]
         assert "Navigation, all scenarios" in result.stdout
         data = json.loads((tmp_path / name / "results.json").read_text())
@@ -100,7 +89,7 @@ def test_fresh_cache_rebuilds_the_same_models_and_numbers(tmp_path, models):
     outcomes = []
     for name in ("a", "b"):
         env = {**os.environ, "PARCE_BENCH_CACHE": str(tmp_path / f"cache_{name}")}
-        result = _run(*command, f"hydra.run.dir={name}", cwd=tmp_path, env=env)
+        result = run_cli(*command, f"hydra.run.dir={name}", cwd=tmp_path, env=env)
         assert result.returncode == 0, result.stderr[-3000:]
         outcomes.append(_without_timing(json.loads((tmp_path / name / "results.json").read_text())))
     assert outcomes[0] == outcomes[1]

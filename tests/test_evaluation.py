@@ -1,8 +1,6 @@
 """task=evaluate end to end: Hydra composition, fitting through the cache, results and files."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -15,6 +13,7 @@ from parce_bench.evaluation import compare_or_empty
 from parce_bench.perception import prepare_perception
 from parce_bench.tasks import RunContext
 from parce_bench.tasks.evaluate import evaluate
+from parce_bench.testing import run_cli
 
 
 def _compose(*overrides):
@@ -66,21 +65,14 @@ def test_evaluate_writes_the_design_schema(tmp_path, quick_dataset, quick_profil
 
 def test_task_evaluate_through_the_command_line(tmp_path, models):
     """``python -m parce_bench task=evaluate`` on the quick profile (data + models cached)."""
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "parce_bench",
-            "task=evaluate",
-            "profile=quick",
-            "estimator=knn",
-            "estimator.k=5",
-            "mapper=padim",
-            "torch_threads=1",
-            f"hydra.run.dir={tmp_path}",
-        ],
-        capture_output=True,
-        text=True,
+    result = run_cli(
+        "task=evaluate",
+        "profile=quick",
+        "estimator=knn",
+        "estimator.k=5",
+        "mapper=padim",
+        "torch_threads=1",
+        f"hydra.run.dir={tmp_path}",
         timeout=300,
     )
     assert result.returncode == 0, result.stderr[-2000:]

@@ -98,20 +98,13 @@ def test_train_config_is_checked():
 
 def test_task_train_prints_accuracy_and_misclassified(tmp_path, models):
     import json
-    import subprocess
-    import sys
 
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "parce_bench",
-            "task=train",
-            "profile=quick",
-            f"hydra.run.dir={tmp_path}",
-        ],
-        capture_output=True,
-        text=True,
+    from parce_bench.testing import run_cli
+
+    result = run_cli(
+        "task=train",
+        "profile=quick",
+        f"hydra.run.dir={tmp_path}",
         timeout=300,
     )
     assert result.returncode == 0, result.stderr[-2000:]

@@ -1,8 +1,6 @@
 """The navigation benchmark on the real simulator: trials, outcomes, results, tables, resume."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -18,6 +16,7 @@ from parce_bench.navigation import (
 from parce_bench.planners.dynamics_fit import collect_driving_data, fit_dynamics
 from parce_bench.registry import planners
 from parce_bench.sim import make_env
+from parce_bench.testing import run_cli
 
 SCHEMA = {
     "success_rate",
@@ -119,20 +118,13 @@ def test_summary_schema_rates_and_tables(tmp_path):
 
 
 def _navigate(folder, *overrides):
-    return subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "parce_bench",
-            "task=navigate",
-            "profile=quick",
-            "torch_threads=1",
-            "navigation.fit_steps=200",
-            f"hydra.run.dir={folder}",
-            *overrides,
-        ],
-        capture_output=True,
-        text=True,
+    return run_cli(
+        "task=navigate",
+        "profile=quick",
+        "torch_threads=1",
+        "navigation.fit_steps=200",
+        f"hydra.run.dir={folder}",
+        *overrides,
         timeout=300,
     )
 

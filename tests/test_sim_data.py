@@ -2,8 +2,6 @@
 
 import dataclasses
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -16,6 +14,7 @@ from parce_bench.datasets import cluster_labelled, dataset_key, load_dataset
 from parce_bench.sim.dataset import DatasetGenerator, GenerationConfig
 from parce_bench.sim.rendering import pixel_classes, pixel_world_points
 from parce_bench.sim.terrain import CLASS_INDEX, CLASS_NAMES
+from parce_bench.testing import run_cli
 
 
 def test_quick_dataset_splits_sizes_balance_and_masks(quick_dataset, quick_profile):
@@ -126,17 +125,10 @@ def test_bring_your_own_image_folder(tmp_path, quick_dataset, quick_profile):
 
 
 def test_task_data_prints_summary_and_writes_previews(tmp_path, quick_dataset):
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "parce_bench",
-            "task=data",
-            "profile=quick",
-            f"hydra.run.dir={tmp_path}",
-        ],
-        capture_output=True,
-        text=True,
+    result = run_cli(
+        "task=data",
+        "profile=quick",
+        f"hydra.run.dir={tmp_path}",
         timeout=300,
     )
     assert result.returncode == 0, result.stderr[-2000:]
