@@ -27,7 +27,9 @@ class ProfileConfig:
         image_height, image_width: camera image size (the paper used 240×320).
         id_images: number of in-distribution images generated (split 72/18/10).
         ood_images: number of OOD images (unfamiliar object in view).
-        epochs: maximum training epochs for classifier and autoencoder (early stopping).
+        epochs: maximum training epochs of the classifier (early stopping).
+        autoencoder_epochs: maximum training epochs of the autoencoder (early stopping); it
+            is the slowest network to train, so the default profile caps it lower.
         inpainter_epochs: fine-tuning epochs of the inpainter.
         batch_size: training batch size.
         patience: early-stopping patience in epochs (on the holdout loss).
@@ -41,6 +43,7 @@ class ProfileConfig:
     id_images: int = 4000
     ood_images: int = 800
     epochs: int = 30
+    autoencoder_epochs: int = 30
     inpainter_epochs: int = 10
     batch_size: int = 64
     patience: int = 4
@@ -53,7 +56,14 @@ class ProfileConfig:
                 f"profile image size {self.image_height}×{self.image_width} is too small; "
                 "use at least 32×32."
             )
-        for key in ("id_images", "ood_images", "epochs", "batch_size", "trials"):
+        for key in (
+            "id_images",
+            "ood_images",
+            "epochs",
+            "autoencoder_epochs",
+            "batch_size",
+            "trials",
+        ):
             if getattr(self, key) < 1:
                 raise ConfigError(f"profile.{key} must be ≥ 1, got {getattr(self, key)}.")
         if self.inpainter_epochs < 0 or self.patience < 1:

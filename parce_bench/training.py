@@ -10,6 +10,8 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
+import logging
+import time
 from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -28,8 +30,10 @@ from parce_bench.interfaces import PerceptionModels
 from parce_bench.models import Autoencoder, Classifier
 from parce_bench.segmentation import SegmenterParams, colour_segments, segment_batch
 
+log = logging.getLogger("parce_bench")
+
 #: Bump when the architectures or the training recipe change, so old artifacts are rebuilt.
-MODELS_VERSION = 1
+MODELS_VERSION = 2
 #: Evaluation batch size of helper passes (no gradients, bounded memory).
 EVAL_BATCH = 256
 
@@ -110,19 +114,37 @@ def _fit(
             if stale >= config.patience:
                 break
     net.load_state_dict(best_state)
+    net.history_ = history  # read by load_models' report
     return net.eval(), history
 
 
 def _batches(
-    arrays: tuple[np.ndarray, ...], batch_size: int, rng: np.random.Generator | None
+    arrays: tuple[np.ndarray, ...],
+    batch_size: int,
+    rng: np.random.Generator | None,
+    flip: bool = False,
 ) -> Iterator[Batch]:
-    """Minibatches of aligned arrays (shuffled when ``rng`` is given); images → float tensors."""
+    """Minibatches of aligned arrays (shuffled when ``rng`` is given); images → float tensors.
+
+    ``flip`` mirrors a random half of each training batch left–right (every array with image
+    axes alike): the terrain classes do not depend on the side the sun or a crater is on, and
+    the mirrored copies double the data the classifier sees without rendering more.
+    """
     order = np.arange(len(arrays[0])) if rng is None else rng.permutation(len(arrays[0]))
     for start in range(0, len(order), batch_size):
         index = order[start : start + batch_size]
-        yield tuple(
-            to_tensor(a[index]) if a.ndim == 4 else torch.from_numpy(a[index]) for a in arrays
-        )
+        batch = [a[index] for a in arrays]
+        if flip and rng is not None:
+            mirrored = rng.random(len(index)) < 0.5
+            batch = [_mirror(a, mirrored) if a.ndim >= 3 else a for a in batch]
+        yield tuple(to_tensor(a) if a.ndim == 4 else torch.from_numpy(a) for a in batch)
+
+
+def _mirror(array: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """``array`` (B, H, W[, C]) with the chosen rows flipped left–right."""
+    out = array.copy()
+    out[rows] = out[rows][:, :, ::-1]
+    return out
 
 
 def _check_trainable(train: ImageSet, holdout: ImageSet) -> None:
@@ -146,7 +168,7 @@ def train_classifier(train: ImageSet, holdout: ImageSet, config: TrainConfig) ->
     net, _ = _fit(
         net,
         loss,
-        lambda rng: _batches(arrays, config.batch_size, rng),
+        lambda rng: _batches(arrays, config.batch_size, rng, flip=True),
         lambda: _batches(held, EVAL_BATCH, None),
         config,
         f"classifier (seed {config.seed})",
@@ -174,16 +196,17 @@ def train_autoencoder(train: ImageSet, holdout: ImageSet, config: TrainConfig) -
     return net
 
 
-def _masked_examples(
-    images: np.ndarray, segmenter: SegmenterParams, rng: np.random.Generator
-) -> np.ndarray:
-    """One hole per image: a random colour group of its segments → masks ``(N, H, W)`` bool."""
+def _hole_groups(images: np.ndarray, segmenter: SegmenterParams) -> np.ndarray:
+    """Each pixel's colour group ``(N, H, W)``: the holes the mapper inpaints together."""
     labels = segment_batch(images, segmenter)
-    holes = np.zeros(labels.shape, dtype=bool)
-    for i, image_labels in enumerate(labels):
-        colours = colour_segments(image_labels)
-        holes[i] = colours[image_labels] == rng.integers(colours.max() + 1)
-    return holes
+    return np.stack([colour_segments(image_labels)[image_labels] for image_labels in labels])
+
+
+def _random_holes(groups: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """One random colour group per image as its hole → masks ``(N, H, W)`` bool."""
+    counts = groups.reshape(len(groups), -1).max(axis=1) + 1
+    chosen = (rng.random(len(groups)) * counts).astype(np.int64)
+    return groups == chosen[:, None, None]
 
 
 def train_inpainter(
@@ -197,14 +220,18 @@ def train_inpainter(
 
     The loss is the squared error over the hole's pixels only — what PaRCE's regional score
     measures (the reference trained on whole-image MSE but scored the hole). Holes are the
-    same colour groups of Felzenszwalb segments that the mapper inpaints together.
+    same colour groups of Felzenszwalb segments that the mapper inpaints together; every epoch
+    draws a new hole per training image (and mirrors half of them), so the inpainter learns to
+    fill any segment instead of memorising one hole per image. The holdout holes stay fixed,
+    so early stopping compares like with like.
     """
     _check_trainable(train, holdout)
     net = copy.deepcopy(autoencoder)
-    rng = np.random.default_rng(config.seed)
-    # one fixed set of holes per image and split, segmented once (Felzenszwalb is the slow part)
-    train_holes = _masked_examples(train.images, segmenter, rng)
-    holdout_holes = _masked_examples(holdout.images, segmenter, rng)
+    # segment once (Felzenszwalb is the slow part); holes are drawn from the groups per epoch
+    train_groups = _hole_groups(train.images, segmenter)
+    holdout_holes = _random_holes(
+        _hole_groups(holdout.images, segmenter), np.random.default_rng(config.seed)
+    )
 
     def loss(net: nn.Module, batch: Batch) -> torch.Tensor:
         images, holes = batch
@@ -213,10 +240,14 @@ def train_inpainter(
         squared = (output - images).pow(2).masked_fill(~hole, 0.0)
         return squared.sum() / (hole.sum() * 3).clamp(min=1)
 
+    def train_batches(rng: np.random.Generator) -> Iterator[Batch]:
+        holes = _random_holes(train_groups, rng)
+        return _batches((train.images, holes), config.batch_size, rng, flip=True)
+
     net, _ = _fit(
         net,
         loss,
-        lambda rng: _batches((train.images, train_holes), config.batch_size, rng),
+        train_batches,
         lambda: _batches((holdout.images, holdout_holes), EVAL_BATCH, None),
         config,
         "inpainter",
@@ -253,6 +284,7 @@ def models_config(profile: ProfileConfig, seed: int, splits: dict[str, ImageSet]
         "version": MODELS_VERSION,
         "seed": seed,
         "epochs": profile.epochs,
+        "autoencoder_epochs": profile.autoencoder_epochs,
         "inpainter_epochs": profile.inpainter_epochs,
         "batch_size": profile.batch_size,
         "patience": profile.patience,
@@ -285,23 +317,38 @@ def load_models(
 
     def build(folder: Path) -> None:
         base = TrainConfig.from_profile(profile, seed)
-        classifier = train_classifier(train, holdout, base)
-        autoencoder = train_autoencoder(train, holdout, base)
+        autoencode = TrainConfig.from_profile(profile, seed, epochs=profile.autoencoder_epochs)
         inpaint = TrainConfig.from_profile(profile, seed, epochs=profile.inpainter_epochs)
-        inpainter = (
-            train_inpainter(autoencoder, train, holdout, inpaint, SegmenterParams())
-            if profile.inpainter_epochs > 0
-            else copy.deepcopy(autoencoder)
-        )
-        for name, net in (
-            ("classifier", classifier),
-            ("autoencoder", autoencoder),
-            ("inpainter", inpainter),
-        ):
-            torch.save(net.state_dict(), folder / f"{name}.pt")
+        report: dict[str, dict[str, float]] = {}
+        nets: dict[str, nn.Module] = {}
+        steps: list[tuple[str, Callable[[], nn.Module]]] = [
+            ("classifier", lambda: train_classifier(train, holdout, base)),
+            ("autoencoder", lambda: train_autoencoder(train, holdout, autoencode)),
+            (
+                "inpainter",
+                lambda: (
+                    train_inpainter(nets["autoencoder"], train, holdout, inpaint, SegmenterParams())
+                    if profile.inpainter_epochs > 0
+                    else copy.deepcopy(nets["autoencoder"])
+                ),
+            ),
+        ]
+        for name, train_net in steps:
+            start = time.perf_counter()
+            nets[name] = train_net()
+            report[name] = {
+                "seconds": round(time.perf_counter() - start, 1),
+                "epochs": len(getattr(nets[name], "history_", [])),
+            }
+            log.info("trained %-11s in %6.1f s (%d epochs)", name, *report[name].values())
+            torch.save(nets[name].state_dict(), folder / f"{name}.pt")
         atomic_write_json(
             folder / "meta.json",
-            {"image_size": list(train.image_size), "class_names": list(train.class_names)},
+            {
+                "image_size": list(train.image_size),
+                "class_names": list(train.class_names),
+                "training": report,
+            },
         )
 
     folder = cache.get_or_build("models", config, build)

@@ -5,6 +5,7 @@ image_width: 128
 id_images: 4000
 ood_images: 800
 epochs: 30
+autoencoder_epochs: 16
 inpainter_epochs: 10
 batch_size: 64
 patience: 4

@@ -5,6 +5,7 @@ image_width: 320
 id_images: 6000
 ood_images: 1200
 epochs: 50
+autoencoder_epochs: 50
 inpainter_epochs: 20
 batch_size: 128
 patience: 5
