@@ -7,7 +7,9 @@ One planning step (:meth:`SamplingPlanner.plan`):
 2. drop the paths that leave the camera's field of view (:mod:`.projection`);
 3. let the planner's competency rule (:meth:`SamplingPlanner.allowed_paths`) keep some paths,
    or answer ``None`` — then the rover performs the safe manoeuvre (:mod:`.safe`);
-4. among the kept paths take the earliest to reach the waypoint, else the cheapest
+4. drop the paths that cross ground a recent regional map showed as unfamiliar
+   (:mod:`.memory`; ``memory_replans=0`` turns this off, as in the paper);
+5. among the kept paths take the earliest to reach the waypoint, else the cheapest
    (:mod:`.costs`).
 
 :class:`Baseline` keeps every path in view. Subclasses override :meth:`allowed_paths` only.
@@ -32,8 +34,10 @@ from .competency import (
 )
 from .costs import earliest_arrival, path_costs
 from .dynamics import Dynamics, wrap_angle
+from .memory import GroundMemory
 from .projection import (
     footprint_points,
+    ground_under_pixels,
     in_field_of_view,
     min_competency_along,
     to_rover_frame,
@@ -68,6 +72,10 @@ class SamplingPlannerParams:
             competency: an obstacle leaves the camera's view while the rover passes it (there
             is no visual memory), so a path that only just clears it would clip it.
         footprint_along, footprint_across: grid of points over the rover's footprint.
+        memory_replans: replans for which ground seen with low regional competency is
+            remembered and avoided (:mod:`.memory`); 0 = the paper's memoryless planner.
+        memory_range: only low pixels whose flat-ground point is within this distance (m)
+            are remembered (far away, one pixel covers metres of ground).
     """
 
     n_paths: int = 128
@@ -92,6 +100,8 @@ class SamplingPlannerParams:
     clearance: float = 0.2
     footprint_along: int = 3
     footprint_across: int = 5
+    memory_replans: int = 15
+    memory_range: float = 8.0
 
     def __post_init__(self) -> None:
         checks = {
@@ -106,6 +116,8 @@ class SamplingPlannerParams:
             "clearance": self.clearance >= 0,
             "footprint_along": self.footprint_along >= 1,
             "footprint_across": self.footprint_across >= 1,
+            "memory_replans": self.memory_replans >= 0,
+            "memory_range": self.memory_range > 0,
         }
         bad = [name for name, ok in checks.items() if not ok]
         if bad:
@@ -153,13 +165,18 @@ class SamplingPlanner(Planner):
         )
         self.dynamics_ = dynamics or Dynamics(alpha=p.alpha, beta=p.beta)
         self.rover_length_, self.rover_width_ = rover_length, rover_width
+        self.memory_ = GroundMemory(p.memory_replans)
+        ground, sees_ground = ground_under_pixels(camera)
+        self.ground_ = ground  # (H, W, 2) flat-ground point of each pixel, rover frame
+        self.rememberable_ = sees_ground & (np.hypot(*np.moveaxis(ground, -1, 0)) <= p.memory_range)
         self.reset(seed=0)
         return self
 
     def reset(self, seed: int) -> Self:
-        """Start a new trial: reseed the sampler and forget the last safe turn."""
+        """Start a new trial: reseed the sampler, forget the last safe turn and the memory."""
         self.rng_ = np.random.default_rng(seed)
         self.last_turn_: float | None = None
+        self.memory_.reset()
         return self
 
     # --- one planning step ---------------------------------------------------------------
@@ -180,7 +197,15 @@ class SamplingPlanner(Planner):
         paths = self.dynamics_.rollout(state, commands)
         in_view = in_field_of_view(self.camera_, to_rover_frame(paths[..., :2], state))
         info: dict[str, Any] = {"paths": paths, "in_view": in_view}
+        self.memory_.tick()
         allowed = self.allowed_paths(observation, state, paths, in_view, info)
+        if "map" in info:
+            self.remember_low_ground(info["map"], state)
+        if allowed is not None and len(self.memory_):
+            radius = self.rover_width_ / 2 + p.clearance
+            remembered = self.memory_.blocked(paths[..., :2], radius, keep_clear=state[:2])
+            info["remembered"] = remembered
+            allowed = allowed & ~remembered
         if allowed is None or not allowed.any():
             return self._safe_response(state, goal, info)
         info["kept"] = allowed
@@ -224,6 +249,18 @@ class SamplingPlanner(Planner):
         smoothed = smooth_map(raw, kernel)
         info["map"] = smoothed
         return smoothed
+
+    def remember_low_ground(self, competency_map: np.ndarray, state: np.ndarray) -> None:
+        """Put the world ground points of the map's low pixels into the memory."""
+        low = self.rememberable_ & (competency_map < self.regional_threshold_)
+        if not low.any():
+            return
+        forward, left = self.ground_[low].T
+        cos, sin = np.cos(state[2]), np.sin(state[2])
+        world = np.stack(
+            [state[0] + cos * forward - sin * left, state[1] + sin * forward + cos * left], 1
+        )
+        self.memory_.remember(world)
 
     def overall_is_low(self, observation: dict[str, Any], info: dict[str, Any]) -> bool:
         return self.overall_competency(observation, info) < self.overall_threshold_

@@ -9,6 +9,7 @@ from parce_bench.planners.costs import earliest_arrival, path_costs
 from parce_bench.planners.dynamics import Dynamics, wrap_angle
 from parce_bench.planners.dynamics_fit import DrivingData, fit_dynamics
 from parce_bench.planners.lqr import LQRTracker
+from parce_bench.planners.memory import GroundMemory
 from parce_bench.planners.projection import (
     footprint_points,
     front_region_mask,
@@ -212,3 +213,40 @@ def test_planner_parameters_are_checked_and_setup_is_required():
         planners.create("baseline", n_path=3)
     with pytest.raises(Exception, match="setup"):
         planners.create("baseline").plan({}, np.zeros(5), np.zeros(2))
+
+
+def test_ground_memory_blocks_paths_through_remembered_cells_for_a_while():
+    memory = GroundMemory(replans=2, cell=0.2)
+    memory.remember(np.array([[3.0, 0.0], [3.1, 0.05]]))
+    straight = np.stack([np.linspace(0, 5, 26), np.zeros(26)], axis=-1)
+    aside = straight + [0.0, 2.0]
+    paths = np.stack([straight, aside])
+    np.testing.assert_array_equal(memory.blocked(paths, 0.5, keep_clear=np.zeros(2)), [1, 0])
+    # the ground the rover stands on never blocks it
+    assert not memory.blocked(paths, 0.5, keep_clear=np.array([3.0, 0.0])).any()
+    memory.tick()
+    assert memory.blocked(paths, 0.5, keep_clear=np.zeros(2))[0]
+    memory.tick()  # two replans later the cells are forgotten
+    assert len(memory) == 0 and not memory.blocked(paths, 0.5, keep_clear=np.zeros(2)).any()
+    with pytest.raises(ValueError, match="replans"):
+        GroundMemory(replans=-1)
+
+
+@pytest.mark.parametrize("memory_replans", [0, 15])
+def test_trajectory_planner_remembers_an_obstacle_that_left_the_view(memory_replans):
+    camera = CameraModel(width=64, height=48)
+    planner = planners.create(
+        "trajectory_regional", n_paths=256, memory_replans=memory_replans
+    ).setup(camera=camera, oracle=True)
+    seen = _observation(camera, False)
+    seen["unfamiliar_mask"][22:32, 26:38] = True  # an obstacle 2.5 – 3.5 m ahead
+    planner.plan(seen, np.zeros(5), np.array([8.0, 0.0]))
+    # the next frame no longer shows it (e.g. the camera looked away): only memory knows
+    plan = planner.plan(_observation(camera, False), np.zeros(5), np.array([8.0, 0.0]))
+    paths, kept = plan.info["paths"], plan.info["kept"]
+    through = (paths[:, -1, 0] > 4.0) & (np.abs(paths[:, :, 1]).max(axis=1) < 0.3)
+    assert through.any()
+    if memory_replans:
+        assert not kept[through].any() and plan.info["remembered"][through].all()
+    else:  # the paper's memoryless planner drives straight back into it
+        assert kept[through].any() and "remembered" not in plan.info
