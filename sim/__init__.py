@@ -9,6 +9,11 @@ Importing this package registers the Gymnasium id ``parce_bench/LunarNav-v0``::
 
 import gymnasium as gym
 
+from parce_bench.sim.native_output import native_output_silenced
+
+with native_output_silenced():  # PyBullet prints its build time on import
+    import pybullet  # noqa: F401
+
 from parce_bench.sim.env import LunarNavEnv, SimConfig, make_env
 from parce_bench.sim.scenarios import Scenario, load_scenario, scenario_names, scenarios_from_config
 from parce_bench.sim.terrain import CLASS_NAMES, TerrainConfig

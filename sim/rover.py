@@ -19,6 +19,8 @@ import numpy as np
 import pybullet as p
 import pybullet_data
 
+from parce_bench.sim.native_output import native_output_silenced
+
 HUSKY_URDF = "husky/husky.urdf"
 WHEEL_JOINTS = ("front_left_wheel", "rear_left_wheel", "front_right_wheel", "rear_right_wheel")
 
@@ -58,7 +60,8 @@ class Rover:
         # The mast camera never sees the Husky itself, but TinyRenderer would still draw its
         # meshes (and their shadows) in every frame — about 10 ms — so visuals are optional.
         flags = 0 if visuals else p.URDF_IGNORE_VISUAL_SHAPES
-        self.body = client.loadURDF(HUSKY_URDF, [0.0, 0.0, 0.0], flags=flags)
+        with native_output_silenced():  # b3Warnings about the URDF's inertia-less links
+            self.body = client.loadURDF(HUSKY_URDF, [0.0, 0.0, 0.0], flags=flags)
         names = {
             client.getJointInfo(self.body, j)[1].decode(): j
             for j in range(client.getNumJoints(self.body))

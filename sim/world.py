@@ -17,6 +17,7 @@ from pybullet_utils.bullet_client import BulletClient
 
 from parce_bench.camera import CameraModel
 from parce_bench.sim.assets import footprint, spawn_object
+from parce_bench.sim.native_output import native_output_silenced
 from parce_bench.sim.rendering import Frame, RenderConfig, render_frame
 from parce_bench.sim.terrain import Terrain
 
@@ -53,7 +54,8 @@ class World:
     def __init__(self, terrain: Terrain, render: RenderConfig, gravity: float = 9.81) -> None:
         self.terrain = terrain
         self.render_config = render
-        self.client = BulletClient(connection_mode=p.DIRECT)
+        with native_output_silenced():  # "argv[0]=" on connect
+            self.client = BulletClient(connection_mode=p.DIRECT)
         self.client.setGravity(0.0, 0.0, -gravity)
         self.terrain_body = self._add_terrain()
         self.objects: dict[int, PlacedObject] = {}

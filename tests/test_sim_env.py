@@ -1,6 +1,8 @@
 """The Gymnasium env: API contract, determinism, collisions, masks, camera projection."""
 
 import dataclasses
+import subprocess
+import sys
 
 import gymnasium as gym
 import numpy as np
@@ -267,3 +269,15 @@ def test_scenario_all_means_the_five_paper_scenarios():
     assert limits == [75.0, 90.0, 90.0, 75.0, 90.0]
     for scenario in scenarios_from_config("all"):
         assert 2 <= len(scenario.waypoints) <= 3 and 20.0 < scenario.path_length() < 48.0
+
+
+def test_pybullet_chatter_stays_off_the_terminal():
+    """Import, connect and the Husky URDF print from C; none of it reaches stdout / stderr."""
+    code = (
+        "from parce_bench.sim import make_env\n"
+        "env = make_env('astro1', camera_every=10**6)\n"
+        "env.reset(seed=0)\n"
+        "env.close()\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout == "" and done.stderr == ""
