@@ -21,7 +21,7 @@ import torch
 from tqdm.auto import tqdm
 
 from parce_bench.cache import ArtifactCache, config_hash
-from parce_bench.config import ProfileConfig, to_dataclass
+from parce_bench.config import load_profile
 from parce_bench.evaluation import (
     OVERALL_PAIRS,
     REGIONAL_PAIRS,
@@ -36,16 +36,6 @@ from parce_bench.reports import Table
 from parce_bench.training import load_models, models_config
 
 THROUGHPUT_BATCH = 64
-
-
-def load_profile(name: str) -> ProfileConfig:
-    """A profile preset from conf/profile/<name>.yaml."""
-    from importlib import resources
-
-    import yaml
-
-    text = (resources.files("parce_bench.conf") / "profile" / f"{name}.yaml").read_text()
-    return to_dataclass(yaml.safe_load(text), ProfileConfig, "profile")
 
 
 def throughput(fn, images: np.ndarray, repeats: int) -> float:
