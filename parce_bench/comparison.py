@@ -118,6 +118,23 @@ def _weighted(entries: list[dict[str, Any]], key: str) -> float | None:
     return float(np.average([v for v, _ in pairs], weights=weights))
 
 
+def _navigation_key(config: dict[str, Any], planner: str) -> tuple[str, str, str]:
+    """(estimator, mapper, planner) labels of a navigation result.
+
+    Oracle runs take competency from the simulator's mask, whatever estimator and mapper the
+    config names; the planner label shows its parameters that differ from the defaults.
+    """
+    node = config.get("planner") or {}
+    planner_label = plugin_label("planner", node) if node.get("name") == planner else planner
+    if (config.get("navigation") or {}).get("oracle"):
+        return "oracle", "oracle", planner_label
+    return (
+        plugin_label("estimator", config.get("estimator")),
+        plugin_label("mapper", config.get("mapper")),
+        planner_label,
+    )
+
+
 def _navigation_table(runs: list[dict[str, Any]], scenario: str | None) -> Table | None:
     grouped: dict[tuple[str, str, str], list[dict[str, Any]]] = defaultdict(list)
     for run in runs:
@@ -127,12 +144,7 @@ def _navigation_table(runs: list[dict[str, Any]], scenario: str | None) -> Table
                 continue
             entry = result if scenario is None else result.get("per_scenario", {}).get(scenario)
             if entry:
-                key = (
-                    plugin_label("estimator", config.get("estimator")),
-                    plugin_label("mapper", config.get("mapper")),
-                    planner,
-                )
-                grouped[key].append(entry)
+                grouped[_navigation_key(config, planner)].append(entry)
     if not grouped:
         return None
     columns = [

@@ -7,7 +7,7 @@ import pytest
 from parce_bench.comparison import NoResultsError, collect_runs, comparison_tables, plugin_label
 
 
-def _write_run(folder, estimator, planner, auroc, success, trials=10):
+def _write_run(folder, estimator, planner_name, auroc, success, trials=10, **config):
     folder.mkdir(parents=True)
     pair = {"ks": auroc - 0.1, "auroc": auroc, "fpr95": 1 - auroc, "n": [10, 5]}
     nav = {
@@ -25,8 +25,12 @@ def _write_run(folder, estimator, planner, auroc, success, trials=10):
             "misclassified_vs_ood": pair,
             "seconds_per_image": 0.001,
         },
-        "navigation": {planner: {**nav, "per_scenario": {"astro1": nav}}},
-        "config": {"estimator": {"name": estimator, "value": 1.0}, "mapper": {"name": "none"}},
+        "navigation": {planner_name: {**nav, "per_scenario": {"astro1": nav}}},
+        "config": {
+            "estimator": {"name": estimator, "value": 1.0},
+            "mapper": {"name": "none"},
+            **config,
+        },
         "status": "complete",
     }
     (folder / "results.json").write_text(json.dumps(results))
@@ -56,3 +60,24 @@ def test_folder_without_results_says_so(tmp_path):
         collect_runs(tmp_path)
     with pytest.raises(NoResultsError, match="does not exist"):
         collect_runs(tmp_path / "missing")
+
+
+def test_navigation_rows_name_the_oracle_and_non_default_planner_parameters(tmp_path):
+    oracle = {"navigation": {"oracle": True}}
+    _write_run(tmp_path / "0", "none", "trajectory_both", 0.7, 0.9, **oracle)
+    _write_run(
+        tmp_path / "1",
+        "none",
+        "trajectory_both",
+        0.7,
+        0.6,
+        planner={"name": "trajectory_both", "memory_replans": 0},
+        **oracle,
+    )
+    _write_run(tmp_path / "2", "none", "trajectory_both", 0.7, 0.2)
+    rows = comparison_tables(collect_runs(tmp_path))["navigation"].rows
+    assert sorted(tuple(row[:3]) for row in rows) == [
+        ("none", "none", "trajectory_both"),
+        ("oracle", "oracle", "trajectory_both"),
+        ("oracle", "oracle", "trajectory_both(memory_replans=0)"),
+    ]
