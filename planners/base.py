@@ -7,8 +7,8 @@ One planning step (:meth:`SamplingPlanner.plan`):
 2. drop the paths that leave the camera's field of view (:mod:`.projection`);
 3. let the planner's competency rule (:meth:`SamplingPlanner.allowed_paths`) keep some paths,
    or answer ``None`` — then the rover performs the safe manoeuvre (:mod:`.safe`);
-4. drop the paths that cross ground a recent regional map showed as unfamiliar
-   (:mod:`.memory`; ``memory_replans=0`` turns this off, as in the paper);
+4. trajectory planners also drop the paths that cross ground a recent regional map showed
+   as unfamiliar (:mod:`.memory`; ``memory_replans=0`` turns this off, as in the paper);
 5. among the kept paths take the earliest to reach the waypoint, else the cheapest
    (:mod:`.costs`).
 
@@ -73,7 +73,8 @@ class SamplingPlannerParams:
             is no visual memory), so a path that only just clears it would clip it.
         footprint_along, footprint_across: grid of points over the rover's footprint.
         memory_replans: replans for which ground seen with low regional competency is
-            remembered and avoided (:mod:`.memory`); 0 = the paper's memoryless planner.
+            remembered and avoided by the trajectory planners (:mod:`.memory`); 0 = the
+            paper's memoryless planner.
         memory_range: only low pixels whose flat-ground point is within this distance (m)
             are remembered (far away, one pixel covers metres of ground).
     """
@@ -128,6 +129,10 @@ class SamplingPlanner(Planner):
     """Sample → roll out → field-of-view filter → competency rule → earliest / cheapest path."""
 
     Params: ClassVar[type] = SamplingPlannerParams
+    #: Whether paths over remembered low-competency ground are dropped (:mod:`.memory`).
+    #: The trajectory planners do; the turning planners keep the paper's rule, which looks
+    #: only at the region ahead in the current frame.
+    remembers_low_ground: ClassVar[bool] = False
 
     def setup(
         self,
@@ -199,9 +204,9 @@ class SamplingPlanner(Planner):
         info: dict[str, Any] = {"paths": paths, "in_view": in_view}
         self.memory_.tick()
         allowed = self.allowed_paths(observation, state, paths, in_view, info)
-        if "map" in info:
+        if self.remembers_low_ground and "map" in info:
             self.remember_low_ground(info["map"], state)
-        if allowed is not None and len(self.memory_):
+        if allowed is not None and self.remembers_low_ground and len(self.memory_):
             radius = self.rover_width_ / 2 + p.clearance
             remembered = self.memory_.blocked(paths[..., :2], radius, keep_clear=state[:2])
             info["remembered"] = remembered

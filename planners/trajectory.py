@@ -6,6 +6,9 @@ cheapest survivor is taken. When none survives the rover performs the safe manoe
 
 * ``trajectory_regional``: always filters by the map.
 * ``trajectory_both``: filters only when the overall competency is low (otherwise baseline).
+
+Both also drop paths over ground that a map of the last ``memory_replans`` replans showed as
+unfamiliar (:mod:`.memory`), so an obstacle that left the view is not driven back into.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ class TrajectoryRegional(SamplingPlanner):
     """Drop the paths whose footprint meets low regional competency."""
 
     uses_regional: ClassVar[bool] = True
+    remembers_low_ground: ClassVar[bool] = True
 
     def allowed_paths(self, observation, state, paths, in_view, info) -> np.ndarray | None:
         competency_map = self.competency_map(observation, info)

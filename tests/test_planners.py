@@ -250,3 +250,13 @@ def test_trajectory_planner_remembers_an_obstacle_that_left_the_view(memory_repl
         assert not kept[through].any() and plan.info["remembered"][through].all()
     else:  # the paper's memoryless planner drives straight back into it
         assert kept[through].any() and "remembered" not in plan.info
+
+
+def test_turning_planners_keep_the_papers_memoryless_rule():
+    camera = CameraModel(width=64, height=48)
+    planner = planners.create("turning_regional", n_paths=64).setup(camera=camera, oracle=True)
+    seen = _observation(camera, False)
+    seen["unfamiliar_mask"][22:32, 26:38] = True
+    assert planner.plan(seen, np.zeros(5), np.array([8.0, 0.0])).safe_response
+    plan = planner.plan(_observation(camera, False), np.zeros(5), np.array([8.0, 0.0]))
+    assert not plan.safe_response and "remembered" not in plan.info and len(planner.memory_) == 0
