@@ -86,8 +86,11 @@ def _fit(
     holdout_batches: Callable[[], Iterator[Batch]],
     config: TrainConfig,
     desc: str,
-) -> tuple[nn.Module, list[dict[str, float]]]:
-    """Adam training with early stopping on the holdout loss; returns the best net + history."""
+) -> nn.Module:
+    """Adam training with early stopping on the holdout loss.
+
+    Returns the best epoch's net (in eval mode) with its per-epoch losses in ``history_``.
+    """
     optimizer = torch.optim.Adam(net.parameters(), lr=config.learning_rate)
     rng = np.random.default_rng(config.seed)
     best_loss, best_state, stale, history = float("inf"), None, 0, []
@@ -114,8 +117,8 @@ def _fit(
             if stale >= config.patience:
                 break
     net.load_state_dict(best_state)
-    net.history_ = history  # read by load_models' report
-    return net.eval(), history
+    net.history_ = history
+    return net.eval()
 
 
 def _batches(
@@ -165,7 +168,7 @@ def train_classifier(train: ImageSet, holdout: ImageSet, config: TrainConfig) ->
         return F.cross_entropy(net(batch[0]), batch[1])
 
     arrays, held = (train.images, train.labels), (holdout.images, holdout.labels)
-    net, _ = _fit(
+    net = _fit(
         net,
         loss,
         lambda rng: _batches(arrays, config.batch_size, rng, flip=True),
@@ -185,7 +188,7 @@ def train_autoencoder(train: ImageSet, holdout: ImageSet, config: TrainConfig) -
     def loss(net: nn.Module, batch: Batch) -> torch.Tensor:
         return F.mse_loss(net(batch[0]), batch[0])
 
-    net, _ = _fit(
+    net = _fit(
         net,
         loss,
         lambda rng: _batches((train.images,), config.batch_size, rng),
@@ -244,7 +247,7 @@ def train_inpainter(
         holes = _random_holes(train_groups, rng)
         return _batches((train.images, holes), config.batch_size, rng, flip=True)
 
-    net, _ = _fit(
+    net = _fit(
         net,
         loss,
         train_batches,
@@ -266,6 +269,13 @@ def accuracy(classifier: nn.Module, split: ImageSet) -> float:
     """Share of ``split`` the classifier labels correctly."""
     predicted = predict_logits(classifier, split.images).argmax(dim=1).numpy()
     return float(np.mean(predicted == split.labels))
+
+
+def _untrained_copy(net: nn.Module) -> nn.Module:
+    """A copy of ``net`` that reports no training epochs of its own."""
+    duplicate = copy.deepcopy(net)
+    duplicate.history_ = []
+    return duplicate
 
 
 # --- the cached set of models ------------------------------------------------------------
@@ -329,7 +339,7 @@ def load_models(
                 lambda: (
                     train_inpainter(nets["autoencoder"], train, holdout, inpaint, SegmenterParams())
                     if profile.inpainter_epochs > 0
-                    else copy.deepcopy(nets["autoencoder"])
+                    else _untrained_copy(nets["autoencoder"])
                 ),
             ),
         ]
@@ -338,7 +348,7 @@ def load_models(
             nets[name] = train_net()
             report[name] = {
                 "seconds": round(time.perf_counter() - start, 1),
-                "epochs": len(getattr(nets[name], "history_", [])),
+                "epochs": len(nets[name].history_),
             }
             log.info("trained %-11s in %6.1f s (%d epochs)", name, *report[name].values())
             torch.save(nets[name].state_dict(), folder / f"{name}.pt")

@@ -69,8 +69,8 @@ class SamplingPlannerParams:
             image height (the paper: 31 px at 240 px).
         front_distance: length (m) ahead of the bumper of the region turning planners check.
         clearance: margin (m) added on each side of the rover's footprint when checking
-            competency: an obstacle leaves the camera's view while the rover passes it (there
-            is no visual memory), so a path that only just clears it would clip it.
+            competency: an obstacle leaves the camera's narrow view while the rover passes
+            it, so a path that only just clears it would clip it.
         footprint_along, footprint_across: grid of points over the rover's footprint.
         memory_replans: replans for which ground seen with low regional competency is
             remembered and avoided by the trajectory planners (:mod:`.memory`); 0 = the

@@ -1,5 +1,7 @@
 """Perception networks and their training: shapes, accuracy, the inpainter, caching."""
 
+import json
+
 import numpy as np
 import pytest
 import torch
@@ -66,6 +68,12 @@ def test_models_are_cached(quick_dataset, quick_profile, models):
     assert (folder / "manifest.json").stat().st_mtime_ns == manifest  # loaded, not rebuilt
     for a, b in zip(again.classifier.parameters(), models.classifier.parameters(), strict=True):
         assert torch.equal(a, b)
+    # each network's training time and epochs are kept beside the weights
+    report = json.loads((folder / "meta.json").read_text())["training"]
+    assert set(report) == {"classifier", "autoencoder", "inpainter"}
+    assert report["inpainter"]["epochs"] == quick_profile.inpainter_epochs
+    assert 1 <= report["autoencoder"]["epochs"] <= quick_profile.autoencoder_epochs
+    assert all(entry["seconds"] > 0 for entry in report.values())
 
 
 def test_training_refuses_ood_images(quick_dataset):
@@ -97,8 +105,6 @@ def test_train_config_is_checked():
 
 
 def test_task_train_prints_accuracy_and_misclassified(tmp_path, models):
-    import json
-
     from parce_bench.testing import run_cli
 
     result = run_cli(
