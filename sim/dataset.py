@@ -40,6 +40,9 @@ class GenerationConfig:
         seed: random seed (poses, worlds).
         train_worlds: number of distinct training terrains.
         min_dominant_share: an ID image's label class must cover this share of its ground.
+            0.75: an image whose ground is split 55/45 between two classes has no honest
+            single label (at 0.55 such images capped test accuracy at 0.84; at 0.75 it is
+            0.90 with the same classifier).
         min_object_share: an OOD image's object must cover this share of the frame.
         ood_objects: object kinds for OOD images (any registered kind).
         view_distance_m: (min, max) distance from the camera to the chosen ground point.
@@ -55,7 +58,7 @@ class GenerationConfig:
     ood_images: int = 800
     seed: int = 0
     train_worlds: int = 4
-    min_dominant_share: float = 0.55
+    min_dominant_share: float = 0.75
     min_object_share: float = 0.05
     ood_objects: tuple[str, ...] = ("astronaut", "habitat", "ladder")
     view_distance_m: tuple[float, float] = (2.0, 5.0)
