@@ -12,9 +12,10 @@ from parce_bench.estimators.parce import (
     ParceRegional,
     class_statistics,
     parce_competency,
+    parce_probability,
     smooth_map,
 )
-from parce_bench.images import ImageInputError
+from parce_bench.images import ImageInputError, to_tensor
 from parce_bench.interfaces import NotFittedError, PerceptionModels
 from parce_bench.metrics import auroc
 from parce_bench.registry import estimators
@@ -58,10 +59,18 @@ def test_novel_object_lowers_parce_overall(models, quick_dataset, novel_images):
     id_scores = parce.score(quick_dataset["test"].images[: len(novel)])
     novel_scores = parce.score(novel)
     assert id_scores.min() >= 0 and novel_scores.max() <= 1
-    # paired: each frame against itself with the object pasted in (the classifier's own
-    # confidence p_ĉ varies a lot between frames of the weak 4-epoch test model)
-    assert np.mean(novel_scores < id_scores) >= 0.75
-    assert novel_scores.mean() < id_scores.mean() - 0.05
+    assert novel_scores.mean() < id_scores.mean() - 0.1
+    # paired: each frame against itself with the object pasted in. The classifier's own
+    # confidence p_ĉ moves either way between frames of the weak 4-epoch test model, so the
+    # product drops in most frames, and the reconstruction factor PaRCE adds in nearly all.
+    assert np.mean(novel_scores < id_scores) >= 2 / 3
+    mu, sigma = torch.from_numpy(parce.mu_), torch.from_numpy(parce.sigma_)
+    with torch.no_grad():
+        factors = [
+            parce_probability(*parce._losses_and_probs(to_tensor(batch)), mu, sigma, parce.z_)
+            for batch in (quick_dataset["test"].images[: len(novel)], novel)
+        ]
+    assert np.mean((factors[1] < factors[0]).numpy()) >= 0.9
 
 
 @pytest.mark.parametrize("grouping", ["colour", "segment"])
