@@ -24,6 +24,7 @@ from pybullet_utils.bullet_client import BulletClient
 from parce_bench.camera import CameraModel
 from parce_bench.sim import make_env
 from parce_bench.sim.dataset import DatasetGenerator, GenerationConfig
+from parce_bench.sim.native_output import native_output_silenced
 from parce_bench.sim.rendering import RenderConfig
 
 
@@ -35,11 +36,13 @@ def _seconds(fn, repeats: int) -> float:
 
 
 def baseline_scene() -> tuple[BulletClient, int]:
-    client = BulletClient(connection_mode=p.DIRECT)
-    client.setAdditionalSearchPath(pybullet_data.getDataPath())
-    client.setGravity(0, 0, -9.81)
-    client.loadURDF("plane.urdf")
-    husky = client.loadURDF("husky/husky.urdf", [0, 0, 0.2])
+    # the same C-level prints (argv[0]=, URDF b3Warnings) our simulator keeps off the terminal
+    with native_output_silenced():
+        client = BulletClient(connection_mode=p.DIRECT)
+        client.setAdditionalSearchPath(pybullet_data.getDataPath())
+        client.setGravity(0, 0, -9.81)
+        client.loadURDF("plane.urdf")
+        husky = client.loadURDF("husky/husky.urdf", [0, 0, 0.2])
     box = client.createCollisionShape(p.GEOM_BOX, halfExtents=[0.3, 0.3, 0.9])
     client.createMultiBody(0, box, basePosition=[4, 0, 0.9])
     return client, husky
