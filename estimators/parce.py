@@ -12,6 +12,7 @@ score is closest to the classifier's holdout accuracy.
 
 Regional (mapper ``parce``): each Felzenszwalb segment is inpainted and scored by the same
 formula on its hole loss ℓ_s, without the p_ĉ factor; every pixel takes its segment's score.
+``class_weights="uniform"`` replaces the frame's softmax p_c by 1/C (not the paper's).
 """
 
 from __future__ import annotations
@@ -148,6 +149,11 @@ class ParceRegionalParams(SegmenterParams):
 
     Attributes:
         z: the z-score of the confidence value.
+        class_weights: how the per-class terms are weighted. ``"image"`` (the paper's): by
+            the classifier's softmax of the whole frame. ``"uniform"``: 1/C each, so a
+            segment's score depends on its hole loss only — on an unfamiliar frame the
+            classifier's p may point at a class whose hole losses vary widely, which lifts
+            every segment of that frame.
         grouping: ``"colour"`` inpaints all mutually non-touching segments in one pass
             (fast); ``"segment"`` gives every segment a pass of its own (the reference).
         smoothing: ``"none"`` (evaluation), ``"average"`` or ``"min"`` pooling of the map.
@@ -157,6 +163,7 @@ class ParceRegionalParams(SegmenterParams):
     """
 
     z: float = Z_95
+    class_weights: str = "image"
     grouping: str = "colour"
     smoothing: str = "none"
     smoothing_kernel: float = 31 / 240
@@ -165,6 +172,7 @@ class ParceRegionalParams(SegmenterParams):
     def __post_init__(self) -> None:
         super().__post_init__()
         for key, allowed in (
+            ("class_weights", ("image", "uniform")),
             ("grouping", ("colour", "segment")),
             ("smoothing", ("none", "average", "min")),
         ):
@@ -238,7 +246,11 @@ class ParceRegional(RegionalMapper):
         )
 
     def _map(self, x: torch.Tensor) -> torch.Tensor:
-        probs = _softmax(self.models_.classifier, x)
+        if self.params.class_weights == "image":
+            probs = _softmax(self.models_.classifier, x)
+        else:
+            classes = len(self.mu_)
+            probs = torch.full((len(x), classes), 1.0 / classes, dtype=torch.float64)
         mu, sigma = torch.from_numpy(self.mu_), torch.from_numpy(self.sigma_)
         maps = []
         for prob, (labels, losses) in zip(probs, self.segment_losses(x), strict=True):

@@ -1,5 +1,7 @@
 """PaRCE and the baselines: the formula, novelty ordering, bad input, helpers."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -18,6 +20,7 @@ from parce_bench.estimators.parce import (
 from parce_bench.images import ImageInputError, to_tensor
 from parce_bench.interfaces import NotFittedError, PerceptionModels
 from parce_bench.metrics import auroc
+from parce_bench.models import Classifier
 from parce_bench.registry import estimators
 from parce_bench.segmentation import colour_segments, segment_means
 
@@ -82,6 +85,27 @@ def test_novel_object_lowers_parce_regional(models, quick_dataset, novel_images,
     id_maps = mapper.map(quick_dataset["test"].images[24:36])
     assert auroc(id_maps.ravel(), maps[masks]) > 0.85
     assert maps[masks].mean() < maps[~masks].mean()
+
+
+def test_uniform_class_weights_make_the_map_independent_of_the_classifier(models, quick_dataset):
+    """``class_weights="uniform"`` scores a segment by its hole loss alone; the paper's
+    ``"image"`` weighting follows the classifier's softmax of the frame."""
+    torch.manual_seed(0)
+    other = dataclasses.replace(
+        models,
+        classifier=Classifier(len(models.class_names), models.image_size).eval(),
+    )
+    train, holdout = quick_dataset["train"], quick_dataset["holdout"]
+    frames = quick_dataset["ood"].images[:6]
+    maps = {
+        (weights, name): ParceRegional(class_weights=weights).fit(nets, train, holdout).map(frames)
+        for weights in ("image", "uniform")
+        for name, nets in (("trained", models), ("random", other))
+    }
+    np.testing.assert_allclose(maps["uniform", "trained"], maps["uniform", "random"])
+    assert np.abs(maps["image", "trained"] - maps["image", "random"]).max() > 0.01
+    with pytest.raises(ValueError, match="class_weights must be one of"):
+        ParceRegional(class_weights="softmax")
 
 
 def test_colour_grouping_keeps_the_quality_of_one_pass_per_segment(models, quick_dataset):
