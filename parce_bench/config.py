@@ -31,6 +31,8 @@ class ProfileConfig:
         autoencoder_epochs: maximum training epochs of the autoencoder (early stopping); it
             is the slowest network to train, so the default profile caps it lower.
         inpainter_epochs: fine-tuning epochs of the inpainter.
+        inpainter_free_holes: share of the inpainter's training holes that are random
+            ellipses instead of segment groups (see :func:`parce_bench.training.train_inpainter`).
         batch_size: training batch size.
         patience: early-stopping patience in epochs (on the holdout loss).
         trials: navigation trials per scenario.
@@ -45,6 +47,7 @@ class ProfileConfig:
     epochs: int = 30
     autoencoder_epochs: int = 30
     inpainter_epochs: int = 10
+    inpainter_free_holes: float = 0.5
     batch_size: int = 64
     patience: int = 4
     trials: int = 10
@@ -68,6 +71,11 @@ class ProfileConfig:
                 raise ConfigError(f"profile.{key} must be ≥ 1, got {getattr(self, key)}.")
         if self.inpainter_epochs < 0 or self.patience < 1:
             raise ConfigError("profile.inpainter_epochs must be ≥ 0 and profile.patience ≥ 1.")
+        if not 0.0 <= self.inpainter_free_holes <= 1.0:
+            raise ConfigError(
+                "profile.inpainter_free_holes is a share of holes and must be in [0, 1], "
+                f"got {self.inpainter_free_holes}."
+            )
 
 
 T = TypeVar("T")

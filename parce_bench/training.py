@@ -205,11 +205,38 @@ def _hole_groups(images: np.ndarray, segmenter: SegmenterParams) -> np.ndarray:
     return np.stack([colour_segments(image_labels)[image_labels] for image_labels in labels])
 
 
-def _random_holes(groups: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+def _group_holes(groups: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     """One random colour group per image as its hole → masks ``(N, H, W)`` bool."""
     counts = groups.reshape(len(groups), -1).max(axis=1) + 1
     chosen = (rng.random(len(groups)) * counts).astype(np.int64)
     return groups == chosen[:, None, None]
+
+
+def ellipse_holes(count: int, height: int, width: int, rng: np.random.Generator) -> np.ndarray:
+    """``count`` random axis-aligned elliptic holes ``(count, height, width)`` bool.
+
+    Centres are uniform over the image; semi-axes are 6–30 % of the height and 4–25 % of
+    the width, so a hole is about as large as a segment group and, placed anywhere, often
+    straddles the horizon or an edge between terrains — which no Felzenszwalb segment of an
+    ID image does. A hole may reach past the border (then only its inside part counts), but
+    its centre is always inside, so it is never empty.
+    """
+    rows, cols = np.mgrid[0:height, 0:width]
+    centre_y, centre_x = rng.uniform(0, height, count), rng.uniform(0, width, count)
+    axis_y = rng.uniform(0.06, 0.30, count) * height
+    axis_x = rng.uniform(0.04, 0.25, count) * width
+    dy = (rows[None] - centre_y[:, None, None]) / axis_y[:, None, None]
+    dx = (cols[None] - centre_x[:, None, None]) / axis_x[:, None, None]
+    return dy**2 + dx**2 <= 1.0
+
+
+def training_holes(groups: np.ndarray, free_share: float, rng: np.random.Generator) -> np.ndarray:
+    """One hole per image ``(N, H, W)``: a random ellipse with chance ``free_share``, else a
+    random colour group of its segments (what the mapper inpaints)."""
+    holes = _group_holes(groups, rng)
+    free = rng.random(len(groups)) < free_share
+    holes[free] = ellipse_holes(int(free.sum()), *groups.shape[1:], rng)
+    return holes
 
 
 def train_inpainter(
@@ -218,22 +245,32 @@ def train_inpainter(
     holdout: ImageSet,
     config: TrainConfig,
     segmenter: SegmenterParams,
+    free_hole_share: float = 0.5,
 ) -> Autoencoder:
-    """Fine-tune a copy of ``autoencoder`` to fill holes (segments set to 1.0).
+    """Fine-tune a copy of ``autoencoder`` to fill holes (pixels set to 1.0).
 
     The loss is the squared error over the hole's pixels only — what PaRCE's regional score
-    measures (the reference trained on whole-image MSE but scored the hole). Holes are the
-    same colour groups of Felzenszwalb segments that the mapper inpaints together; every epoch
-    draws a new hole per training image (and mirrors half of them), so the inpainter learns to
-    fill any segment instead of memorising one hole per image. The holdout holes stay fixed,
-    so early stopping compares like with like.
+    measures (the reference trained on whole-image MSE but scored the hole). Every epoch draws
+    a new hole per training image (and mirrors half of them), so the inpainter learns to fill
+    any region instead of memorising one hole per image. A hole is, with chance
+    ``free_hole_share``, a random ellipse (:func:`ellipse_holes`), else one of the colour
+    groups of Felzenszwalb segments that the mapper inpaints together. Segment holes alone
+    (``free_hole_share=0``, the reference's recipe) never cross the horizon, so the inpainter
+    learns that every hole is ground and fills the silhouette of an obstacle standing against
+    the black sky with grey regolith — close to a white astronaut or habitat, which then looks
+    familiar. The holdout holes are drawn the same way once and stay fixed, so early stopping
+    compares like with like.
     """
     _check_trainable(train, holdout)
+    if not 0.0 <= free_hole_share <= 1.0:
+        raise ValueError(f"free_hole_share must be in [0, 1], got {free_hole_share}.")
     net = copy.deepcopy(autoencoder)
     # segment once (Felzenszwalb is the slow part); holes are drawn from the groups per epoch
     train_groups = _hole_groups(train.images, segmenter)
-    holdout_holes = _random_holes(
-        _hole_groups(holdout.images, segmenter), np.random.default_rng(config.seed)
+    holdout_holes = training_holes(
+        _hole_groups(holdout.images, segmenter),
+        free_hole_share,
+        np.random.default_rng(config.seed),
     )
 
     def loss(net: nn.Module, batch: Batch) -> torch.Tensor:
@@ -244,7 +281,7 @@ def train_inpainter(
         return squared.sum() / (hole.sum() * 3).clamp(min=1)
 
     def train_batches(rng: np.random.Generator) -> Iterator[Batch]:
-        holes = _random_holes(train_groups, rng)
+        holes = training_holes(train_groups, free_hole_share, rng)
         return _batches((train.images, holes), config.batch_size, rng, flip=True)
 
     net = _fit(
@@ -296,6 +333,7 @@ def models_config(profile: ProfileConfig, seed: int, splits: dict[str, ImageSet]
         "epochs": profile.epochs,
         "autoencoder_epochs": profile.autoencoder_epochs,
         "inpainter_epochs": profile.inpainter_epochs,
+        "inpainter_free_holes": profile.inpainter_free_holes,
         "batch_size": profile.batch_size,
         "patience": profile.patience,
         "segmenter": asdict(SegmenterParams()),
@@ -337,7 +375,14 @@ def load_models(
             (
                 "inpainter",
                 lambda: (
-                    train_inpainter(nets["autoencoder"], train, holdout, inpaint, SegmenterParams())
+                    train_inpainter(
+                        nets["autoencoder"],
+                        train,
+                        holdout,
+                        inpaint,
+                        SegmenterParams(),
+                        profile.inpainter_free_holes,
+                    )
                     if profile.inpainter_epochs > 0
                     else _untrained_copy(nets["autoencoder"])
                 ),

@@ -7,6 +7,7 @@ import pytest
 import torch
 
 from parce_bench.cache import ArtifactCache
+from parce_bench.config import ConfigError, ProfileConfig
 from parce_bench.data import ImageSet
 from parce_bench.images import to_tensor
 from parce_bench.models import Autoencoder, Classifier
@@ -14,9 +15,12 @@ from parce_bench.segmentation import SegmenterParams, colour_segments, segment
 from parce_bench.training import (
     TrainConfig,
     accuracy,
+    ellipse_holes,
     load_models,
     models_config,
     train_classifier,
+    train_inpainter,
+    training_holes,
 )
 
 
@@ -59,6 +63,74 @@ def test_inpainter_fills_holes_better_than_the_autoencoder(models, quick_dataset
         return float(error.sum() / (hole.sum() * 3))
 
     assert hole_loss(models.inpainter) < hole_loss(models.autoencoder)
+
+
+def test_ellipse_holes_are_segment_sized_and_cross_the_horizon():
+    holes = ellipse_holes(400, 48, 64, np.random.default_rng(0))
+    area = holes.reshape(400, -1).mean(axis=1)
+    assert holes.shape == (400, 48, 64) and holes.dtype == bool
+    assert area.min() > 0 and area.max() <= np.pi * 0.30 * 0.25 + 1e-9
+    # a hole across a horizontal line (the horizon of a frame) has pixels on both sides
+    row = 20
+    crosses = holes[:, :row].any(axis=(1, 2)) & holes[:, row:].any(axis=(1, 2))
+    assert 0.2 < crosses.mean() < 0.8
+
+
+def segment_image(image):
+    return segment(image, SegmenterParams())
+
+
+def test_training_holes_mix_ellipses_with_segment_groups(quick_dataset):
+    images = quick_dataset["holdout"].images[:40]
+    groups = np.stack([colour_segments(labels)[labels] for labels in map(segment_image, images)])
+
+    def is_a_group(hole, image_groups):
+        return any(np.array_equal(hole, image_groups == g) for g in np.unique(image_groups))
+
+    rng = np.random.default_rng(1)
+    only_groups = training_holes(groups, 0.0, rng)
+    assert all(is_a_group(h, g) for h, g in zip(only_groups, groups, strict=True))
+    only_free = training_holes(groups, 1.0, rng)
+    assert sum(is_a_group(h, g) for h, g in zip(only_free, groups, strict=True)) <= 2
+    mixed = training_holes(groups, 0.5, rng)
+    assert 10 <= sum(is_a_group(h, g) for h, g in zip(mixed, groups, strict=True)) <= 30
+
+
+def test_free_holes_teach_the_inpainter_to_continue_the_sky(models, quick_dataset):
+    """Segment holes never cross the horizon, so an inpainter trained on them alone fills a
+    hole's sky part with ground; free (elliptic) holes teach it to continue the black sky."""
+    train, holdout = quick_dataset["train"], quick_dataset["holdout"]
+    fine_tune = TrainConfig(epochs=3, batch_size=32, patience=2)
+    inpainters = {
+        share: train_inpainter(
+            models.autoencoder, train, holdout, fine_tune, SegmenterParams(), share
+        )
+        for share in (0.0, 0.5)
+    }
+    images = quick_dataset["test"].images
+    holes = torch.from_numpy(ellipse_holes(len(images), 48, 64, np.random.default_rng(2)))
+    sky = torch.from_numpy(images.max(axis=-1) < 8) & holes  # black sky inside a hole
+    assert sky.sum() > 500
+    x = to_tensor(images)
+    masked = x.masked_fill(holes.unsqueeze(1), 1.0)
+    with torch.no_grad():
+        sky_value = {s: float(net(masked).mean(dim=1)[sky].mean()) for s, net in inpainters.items()}
+    # measured 0.13 vs 0.21 on this data (the sky is 0)
+    assert sky_value[0.5] < sky_value[0.0] - 0.03, sky_value
+
+
+def test_free_hole_share_is_checked(quick_dataset):
+    with pytest.raises(ConfigError, match="inpainter_free_holes"):
+        ProfileConfig(inpainter_free_holes=1.5)
+    with pytest.raises(ValueError, match="free_hole_share"):
+        train_inpainter(
+            Autoencoder((48, 64)),
+            quick_dataset["train"],
+            quick_dataset["holdout"],
+            TrainConfig(epochs=1),
+            SegmenterParams(),
+            -0.1,
+        )
 
 
 def test_models_are_cached(quick_dataset, quick_profile, models):
