@@ -38,8 +38,10 @@ from .memory import GroundMemory
 from .projection import (
     footprint_points,
     ground_under_pixels,
+    horizon_mirror_rows,
     in_field_of_view,
     min_competency_along,
+    mirror_above_horizon,
     to_rover_frame,
 )
 from .safe import safe_manoeuvre, safe_turn_direction
@@ -77,6 +79,9 @@ class SamplingPlannerParams:
             paper's memoryless planner.
         memory_range: only low pixels whose flat-ground point is within this distance (m)
             are remembered (far away, one pixel covers metres of ground).
+        horizon_mirror: cap each ground pixel of the regional map by its mirror image above
+            the horizon (:func:`.projection.mirror_above_horizon`), so the part of an
+            upright obstacle against the sky counts; False = the paper's map.
     """
 
     n_paths: int = 128
@@ -103,6 +108,7 @@ class SamplingPlannerParams:
     footprint_across: int = 5
     memory_replans: int = 15
     memory_range: float = 8.0
+    horizon_mirror: bool = False
 
     def __post_init__(self) -> None:
         checks = {
@@ -174,6 +180,7 @@ class SamplingPlanner(Planner):
         ground, sees_ground = ground_under_pixels(camera)
         self.ground_ = ground  # (H, W, 2) flat-ground point of each pixel, rover frame
         self.rememberable_ = sees_ground & (np.hypot(*np.moveaxis(ground, -1, 0)) <= p.memory_range)
+        self.mirror_ = horizon_mirror_rows(camera)
         self.reset(seed=0)
         return self
 
@@ -248,10 +255,12 @@ class SamplingPlanner(Planner):
         return value
 
     def competency_map(self, observation: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
-        """The regional map, smoothed with the navigation's average pooling."""
+        """The regional map, smoothed with the navigation's average pooling (and mirrored)."""
         raw = self.competency_.regional(observation)
         kernel = int(round(self.params.smooth_fraction * raw.shape[0])) | 1  # odd window
         smoothed = smooth_map(raw, kernel)
+        if self.params.horizon_mirror:
+            smoothed = mirror_above_horizon(smoothed, *self.mirror_)
         info["map"] = smoothed
         return smoothed
 

@@ -100,6 +100,43 @@ def ground_under_pixels(camera: CameraModel) -> tuple[np.ndarray, np.ndarray]:
     return ground, down
 
 
+def horizon_mirror_rows(camera: CameraModel) -> tuple[np.ndarray, np.ndarray]:
+    """For each pixel below the horizon, the row (same column) that looks as far above it.
+
+    Returns ``(rows, valid)``, both ``(H, W)``: ``valid`` where the pixel sees the ground and
+    its mirror row lies inside the image. Seen from a camera ``h`` above flat ground, the
+    mirror of the ground point at distance ``d`` is the point ``2h`` high at that distance.
+    """
+    rays = camera.pixel_rays()
+    slope = rays[..., 2] / np.hypot(rays[..., 0], rays[..., 1])  # tan(elevation), falls downward
+    rows_f = np.arange(camera.height, dtype=np.float64)
+    mirror = np.full(slope.shape, np.nan)
+    for col in range(camera.width):  # once per camera, a few hundred columns
+        column = slope[:, col]
+        mirror[:, col] = np.interp(-column, column[::-1], rows_f[::-1], left=np.nan, right=np.nan)
+    valid = (slope < 0) & np.isfinite(mirror)
+    return np.where(valid, np.rint(mirror), 0).astype(np.int64), valid
+
+
+def mirror_above_horizon(
+    competency_map: np.ndarray, mirror_rows: np.ndarray, valid: np.ndarray
+) -> np.ndarray:
+    """The map with each ground pixel capped by its mirror pixel above the horizon.
+
+    Footprints are flat-ground points, so they read only pixels below the horizon; the part
+    of an upright obstacle that rises above it — with a 0.9 m mast, the upper half of an
+    astronaut and most of the habitat, which contrast with the black sky — never counts,
+    however low the map scores it. An object of height ``H`` standing at distance ``d``
+    shows its top ``H − h`` above the horizon and its base ``h`` below; mirroring the part
+    above onto the ground below marks the ground under and behind an object up to ``2h`` tall
+    (an astronaut: exactly its legs), and for a taller one also some ground in front of it
+    (the habitat: from a third of its distance on). Conservative by construction.
+    """
+    cols = np.broadcast_to(np.arange(competency_map.shape[1]), competency_map.shape)
+    mirrored = competency_map[mirror_rows, cols]
+    return np.where(valid, np.minimum(competency_map, mirrored), competency_map)
+
+
 def front_region_mask(
     camera: CameraModel, length: float, width: float, distance: float
 ) -> np.ndarray:

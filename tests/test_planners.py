@@ -13,8 +13,11 @@ from parce_bench.planners.memory import GroundMemory
 from parce_bench.planners.projection import (
     footprint_points,
     front_region_mask,
+    ground_under_pixels,
+    horizon_mirror_rows,
     in_field_of_view,
     min_competency_along,
+    mirror_above_horizon,
     to_rover_frame,
 )
 from parce_bench.planners.safe import LEFT, RIGHT, safe_turn_direction
@@ -204,6 +207,42 @@ def test_trajectory_planner_avoids_a_low_block_ahead():
     paths = plan.info["paths"]
     through = (paths[:, -1, 0] > 4.0) & (np.abs(paths[:, :, 1]).max(axis=1) < 0.3)
     assert through.any() and not kept[through].any()  # driving through it is ruled out
+
+
+def test_horizon_mirror_copies_what_is_above_the_horizon_onto_the_ground_below():
+    camera = CameraModel(width=64, height=48)
+    rows, valid = horizon_mirror_rows(camera)
+    _, sees_ground = ground_under_pixels(camera)
+    horizon = int(np.argmax(sees_ground[:, 0]))  # first row that sees the ground
+    assert 10 < horizon < 24 and sees_ground[horizon:].all() and not sees_ground[:horizon].any()
+    assert not valid[:horizon].any() and valid[horizon : 2 * horizon - 2].all()
+    assert (rows[valid] < horizon).all()  # mirrors lie above the horizon ...
+    centre = rows[horizon + 3, 32]
+    assert abs((horizon - 0.5 - centre) - 3.5) <= 1.5  # ... about as far above as below
+    competency = np.ones((48, 64))
+    competency[horizon - 6 : horizon - 1, 30:34] = 0.1  # an object's top against the sky
+    mirrored = mirror_above_horizon(competency, rows, valid)
+    low = mirrored < 0.5
+    assert low[horizon:, 30:34].sum() >= 16 and not low[horizon:, :30].any()
+    assert not low[horizon:, 34:].any() and not low[horizon + 8 :].any()  # bounded below
+    np.testing.assert_array_equal(mirrored[:horizon], competency[:horizon])
+
+
+@pytest.mark.parametrize("mirror", [False, True])
+def test_trajectory_planner_with_horizon_mirror_avoids_what_rises_above_the_horizon(mirror):
+    """The paper's footprint check reads ground pixels only, so an obstacle whose map is low
+    only above the horizon (its top against the sky) does not count — unless mirrored."""
+    camera = CameraModel(width=64, height=48)
+    planner = planners.create(
+        "trajectory_regional", n_paths=256, horizon_mirror=mirror, memory_replans=0
+    ).setup(camera=camera, oracle=True)
+    observation = _observation(camera, False)
+    observation["unfamiliar_mask"][2:9, 28:36] = True  # above the horizon (row 15): 3–5 m
+    plan = planner.plan(observation, np.zeros(5), np.array([8.0, 0.0]))
+    paths, kept = plan.info["paths"], plan.info["kept"]
+    through = (paths[:, -1, 0] > 4.0) & (np.abs(paths[:, :, 1]).max(axis=1) < 0.3)
+    assert through.any() and not plan.safe_response and kept.any()
+    assert kept[through].any() != mirror
 
 
 def test_planner_parameters_are_checked_and_setup_is_required():
