@@ -11,7 +11,7 @@ from parce_bench.config import ConfigError, ProfileConfig
 from parce_bench.data import ImageSet
 from parce_bench.images import to_tensor
 from parce_bench.models import Autoencoder, Classifier
-from parce_bench.segmentation import SegmenterParams, colour_segments, segment
+from parce_bench.segmentation import SegmenterParams, colour_segments, segment, segment_batch
 from parce_bench.training import (
     TrainConfig,
     accuracy,
@@ -76,13 +76,10 @@ def test_ellipse_holes_are_segment_sized_and_cross_the_horizon():
     assert 0.2 < crosses.mean() < 0.8
 
 
-def segment_image(image):
-    return segment(image, SegmenterParams())
-
-
 def test_training_holes_mix_ellipses_with_segment_groups(quick_dataset):
     images = quick_dataset["holdout"].images[:40]
-    groups = np.stack([colour_segments(labels)[labels] for labels in map(segment_image, images)])
+    labels = segment_batch(images, SegmenterParams())
+    groups = np.stack([colour_segments(image_labels)[image_labels] for image_labels in labels])
 
     def is_a_group(hole, image_groups):
         return any(np.array_equal(hole, image_groups == g) for g in np.unique(image_groups))
