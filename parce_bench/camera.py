@@ -16,7 +16,7 @@ Frames:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -31,6 +31,11 @@ class CameraModel:
         near, far: clipping planes in metres.
         mount_forward, mount_left, mount_up: camera position in the rover ground frame (m).
         pitch_deg: downward tilt of the optical axis (positive looks down).
+        body_roll, body_pitch: attitude (rad) of the rover body relative to the frame that
+            points are given in — PyBullet's roll and pitch (``R = Rz(yaw) Ry(pitch)
+            Rx(roll)``; pitch > 0 is nose down). 0 for rendering, which passes the body's
+            full rotation; :meth:`levelled` sets them so that the planner can project into a
+            frame taken while the rover stood on a slope (:mod:`planners.projection`).
     """
 
     width: int = 128
@@ -42,6 +47,8 @@ class CameraModel:
     mount_left: float = 0.0
     mount_up: float = 0.9
     pitch_deg: float = 12.0
+    body_roll: float = 0.0
+    body_pitch: float = 0.0
 
     def __post_init__(self) -> None:
         if self.width < 16 or self.height < 16:
@@ -87,17 +94,39 @@ class CameraModel:
         return m.T.ravel().tolist()
 
     # --- extrinsics -----------------------------------------------------------------------
+    def levelled(self, body_rotation: np.ndarray) -> CameraModel:
+        """This camera on a rover whose body has world rotation ``body_rotation`` (3×3),
+        described in the rover's *level* ground frame (heading kept, roll and pitch removed).
+
+        Flat-ground projections through the result are right on a slope: the mast camera
+        pitches with the body (a 3° pitch moves the ground 2.5 m ahead by 5 rows at 96×128).
+        """
+        rotation = np.asarray(body_rotation, dtype=np.float64)
+        pitch = math.asin(float(np.clip(-rotation[2, 0], -1.0, 1.0)))
+        roll = math.atan2(float(rotation[2, 1]), float(rotation[2, 2]))
+        return replace(self, body_roll=roll, body_pitch=pitch)
+
+    def _tilt(self) -> np.ndarray:
+        """Rotation of the rover body in the frame points are given in (Ry(pitch) Rx(roll))."""
+        cr, sr = math.cos(self.body_roll), math.sin(self.body_roll)
+        cp, sp = math.cos(self.body_pitch), math.sin(self.body_pitch)
+        roll = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+        pitch = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
+        return pitch @ roll
+
     def _axes_in_rover(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Camera right, up and forward axes expressed in the rover ground frame."""
         pitch = math.radians(self.pitch_deg)
         forward = np.array([math.cos(pitch), 0.0, -math.sin(pitch)])
         right = np.array([0.0, -1.0, 0.0])
         up = np.cross(right, forward)
-        return right, up, forward
+        tilt = self._tilt()
+        return tilt @ right, tilt @ up, tilt @ forward
 
     @property
     def mount(self) -> np.ndarray:
-        return np.array([self.mount_forward, self.mount_left, self.mount_up])
+        """Camera position in the rover ground frame (tilted with the body)."""
+        return self._tilt() @ np.array([self.mount_forward, self.mount_left, self.mount_up])
 
     def pose_in_world(
         self, rover_position: np.ndarray, rover_rotation: np.ndarray

@@ -198,9 +198,14 @@ def run_trial(
 
 
 def fresh_view(sim: Any) -> dict[str, np.ndarray]:
-    """Render the camera now: the image and its exact unfamiliar-pixel mask (for the oracle)."""
+    """Render the camera now: the image, its exact unfamiliar-pixel mask (for the oracle) and
+    the rover body's world rotation when it was taken (what an IMU gives a real rover)."""
     frame = sim.render_camera()
-    return {"image": frame.rgb, "unfamiliar_mask": object_mask(frame, sim.obstacle_ids)}
+    return {
+        "image": frame.rgb,
+        "unfamiliar_mask": object_mask(frame, sim.obstacle_ids),
+        "body_rotation": frame.rotation,
+    }
 
 
 def planner_name(planner: SamplingPlanner) -> str:

@@ -206,6 +206,43 @@ def test_projected_rover_points_land_where_the_renderer_draws_them():
     env.close()
 
 
+def test_levelled_camera_projects_where_a_tilted_rover_sees():
+    # The planner knows the heading, not the slope: with the body pitched and rolled, a
+    # level camera misplaces what it projects by many rows; the levelled one does not.
+    camera = CameraModel(width=96, height=72)
+    env = sim.make_env("astro1", camera=camera)
+    env.reset(seed=0)
+    client = env.world.client
+    x, y, _ = env.scenario.start
+    tilt = p.getQuaternionFromEuler([np.radians(4.0), np.radians(-6.0), 0.3])
+    client.resetBasePositionAndOrientation(env.rover.body, [x, y, 0.5], tilt)
+    position, rotation = env.rover.pose()
+    level = np.array([[np.cos(0.3), -np.sin(0.3), 0.0], [np.sin(0.3), np.cos(0.3), 0.0], [0, 0, 1]])
+    levelled = camera.levelled(rotation)
+    assert np.degrees(levelled.body_pitch) == pytest.approx(-6.0, abs=1e-6)
+    assert np.degrees(levelled.body_roll) == pytest.approx(4.0, abs=1e-6)
+    errors = {"level": [], "levelled": []}
+    for forward, left in [(3.0, 0.0), (4.0, 1.2), (6.0, -1.5)]:
+        point = np.array([forward, left, 0.0])  # in the level frame at the rover's origin
+        marker = client.createMultiBody(
+            0,
+            -1,
+            client.createVisualShape(p.GEOM_SPHERE, radius=0.08, rgbaColor=[1, 0, 1, 1]),
+            basePosition=(position + level @ point).tolist(),
+        )
+        frame = env.render_camera()
+        rows, cols = np.nonzero(frame.segmentation == marker)
+        assert rows.size > 0, "marker not drawn"
+        seen = np.array([cols.mean() + 0.5, rows.mean() + 0.5])
+        for name, model in (("level", camera), ("levelled", levelled)):
+            (uv,), _ = model.project_ground_points(point[None, :2])
+            errors[name].append(float(np.abs(uv - seen).max()))
+        client.removeBody(marker)
+    assert max(errors["levelled"]) < 0.75
+    assert min(errors["level"]) > 3.0
+    env.close()
+
+
 def test_the_mast_camera_never_sees_the_rover_itself():
     env = sim.make_env("astro1", rover_visuals=True, **SMALL)
     env.reset(seed=0)
