@@ -33,6 +33,7 @@ from .competency import (
     smooth_map,
 )
 from .costs import earliest_arrival, path_costs
+from .detour import detour_lengths
 from .dynamics import Dynamics, wrap_angle
 from .memory import GroundMemory
 from .projection import (
@@ -79,6 +80,12 @@ class SamplingPlannerParams:
             paper's memoryless planner.
         memory_range: only low pixels whose flat-ground point is within this distance (m)
             are remembered (far away, one pixel covers metres of ground).
+        detour_weight: weight (per metre) of the extra way to the waypoint round the
+            remembered cells, added to the path cost (:mod:`.detour`); 0 = the paper's cost.
+        levelled_projection: project with the camera tilted by the rover's roll and pitch
+            when the frame was taken (``observation["body_rotation"]``, an IMU's reading);
+            False = a level camera, as the reference code assumes — on our terrain the body
+            pitches ±6° while driving, which moves the ground 2.5 m ahead by ±10 rows.
         horizon_mirror: cap each ground pixel of the regional map by its mirror image above
             the horizon (:func:`.projection.mirror_above_horizon`), so the part of an
             upright obstacle against the sky counts; False = the paper's map.
@@ -108,6 +115,8 @@ class SamplingPlannerParams:
     footprint_across: int = 5
     memory_replans: int = 15
     memory_range: float = 8.0
+    detour_weight: float = 3.0
+    levelled_projection: bool = True
     horizon_mirror: bool = False
 
     def __post_init__(self) -> None:
@@ -125,6 +134,7 @@ class SamplingPlannerParams:
             "footprint_across": self.footprint_across >= 1,
             "memory_replans": self.memory_replans >= 0,
             "memory_range": self.memory_range > 0,
+            "detour_weight": self.detour_weight >= 0,
         }
         bad = [name for name, ok in checks.items() if not ok]
         if bad:
@@ -177,12 +187,28 @@ class SamplingPlanner(Planner):
         self.dynamics_ = dynamics or Dynamics(alpha=p.alpha, beta=p.beta)
         self.rover_length_, self.rover_width_ = rover_length, rover_width
         self.memory_ = GroundMemory(p.memory_replans)
-        ground, sees_ground = ground_under_pixels(camera)
-        self.ground_ = ground  # (H, W, 2) flat-ground point of each pixel, rover frame
-        self.rememberable_ = sees_ground & (np.hypot(*np.moveaxis(ground, -1, 0)) <= p.memory_range)
-        self.mirror_ = horizon_mirror_rows(camera)
+        self.view_camera_: CameraModel | None = None
+        self.look_through(camera)
         self.reset(seed=0)
         return self
+
+    def look_through(self, camera: CameraModel) -> None:
+        """Project this replan through ``camera`` (the mount camera, levelled or not)."""
+        if camera == self.view_camera_:
+            return
+        self.view_camera_ = camera
+        ground, sees_ground = ground_under_pixels(camera)
+        self.ground_ = ground  # (H, W, 2) flat-ground point of each pixel, rover frame
+        near = np.hypot(*np.moveaxis(ground, -1, 0)) <= self.params.memory_range
+        self.rememberable_ = sees_ground & near
+        self.mirror_ = horizon_mirror_rows(camera) if self.params.horizon_mirror else None
+
+    def frame_camera(self, observation: dict[str, Any]) -> CameraModel:
+        """The camera the observation's frame was taken with, in the rover's level frame."""
+        rotation = observation.get("body_rotation")
+        if rotation is None or not self.params.levelled_projection:
+            return self.camera_
+        return self.camera_.levelled(rotation)
 
     def reset(self, seed: int) -> Self:
         """Start a new trial: reseed the sampler, forget the last safe turn and the memory."""
@@ -207,7 +233,8 @@ class SamplingPlanner(Planner):
             turn_steps=round(p.turn_time / self.dynamics_.dt),
         )
         paths = self.dynamics_.rollout(state, commands)
-        in_view = in_field_of_view(self.camera_, to_rover_frame(paths[..., :2], state))
+        self.look_through(self.frame_camera(observation))
+        in_view = in_field_of_view(self.view_camera_, to_rover_frame(paths[..., :2], state))
         info: dict[str, Any] = {"paths": paths, "in_view": in_view}
         self.memory_.tick()
         allowed = self.allowed_paths(observation, state, paths, in_view, info)
@@ -228,6 +255,17 @@ class SamplingPlanner(Planner):
             end = max(step, 1)
         else:
             costs = path_costs(paths[candidates], goal, p.heading_weight, p.x_weight, p.y_weight)
+            if p.detour_weight > 0 and self.remembers_low_ground and len(self.memory_):
+                radius = self.rover_width_ / 2 + p.clearance
+                extra = detour_lengths(
+                    self.memory_.cells(state[:2], radius),
+                    self.memory_.cell,
+                    radius,
+                    goal,
+                    paths[candidates, -1, :2],
+                )
+                info["detour"] = extra
+                costs = costs + p.detour_weight * extra
             local, end = int(np.argmin(costs)), p.horizon
         chosen = int(candidates[local])
         info["chosen"] = chosen
@@ -291,7 +329,7 @@ class SamplingPlanner(Planner):
             self.params.footprint_along,
             self.params.footprint_across,
         )
-        return min_competency_along(self.camera_, competency_map, points)
+        return min_competency_along(self.view_camera_, competency_map, points)
 
     def _safe_response(self, state: np.ndarray, goal: np.ndarray, info: dict[str, Any]) -> Plan:
         bearing = wrap_angle(np.arctan2(goal[1] - state[1], goal[0] - state[0]) - state[2])

@@ -54,29 +54,42 @@ class GroundMemory:
     def __len__(self) -> int:
         return len(self.last_seen)
 
+    def cells(self, keep_clear: np.ndarray | None = None, radius: float = 0.0) -> np.ndarray:
+        """Remembered cells ``(M, 2)`` (grid indices ``floor(xy / cell)``), without those
+        within ``radius`` of ``keep_clear`` when given."""
+        cells = np.array(list(self.last_seen), dtype=np.int64).reshape(-1, 2)
+        if keep_clear is None:
+            return cells
+        centres = (cells + 0.5) * self.cell
+        return cells[np.hypot(*(centres - keep_clear).T) > radius]
+
     def blocked(self, paths_xy: np.ndarray, radius: float, keep_clear: np.ndarray) -> np.ndarray:
         """Whether each path ``(N, K + 1, 2)`` passes within ``radius`` of a remembered cell.
 
         Cells within ``radius`` of ``keep_clear`` (the rover's own position) are ignored: the
         rover cannot leave the ground it stands on, and must not freeze because of it.
         """
-        if not self.last_seen:
-            return np.zeros(len(paths_xy), dtype=bool)
-        cells = np.array(list(self.last_seen), dtype=np.int64)
-        centres = (cells + 0.5) * self.cell
-        cells = cells[np.hypot(*(centres - keep_clear).T) > radius]
+        cells = self.cells(keep_clear, radius)
         if len(cells) == 0:
             return np.zeros(len(paths_xy), dtype=bool)
         # a dense local grid over the paths, dilated by the radius: one lookup per path point
-        reach = int(np.ceil(radius / self.cell))
         path_cells = np.floor(paths_xy / self.cell).astype(np.int64)
-        low = path_cells.reshape(-1, 2).min(axis=0) - reach
-        high = path_cells.reshape(-1, 2).max(axis=0) + reach
-        inside = np.all((cells >= low) & (cells <= high), axis=1)
-        grid = np.zeros(tuple(high - low + 1), dtype=bool)
-        grid[tuple((cells[inside] - low).T)] = True
-        offsets = np.arange(-reach, reach + 1) * self.cell
-        disk = np.hypot(*np.meshgrid(offsets, offsets)) <= radius
-        grid = binary_dilation(grid, structure=disk)
+        grid, low = inflated_grid(cells, path_cells.reshape(-1, 2), radius, self.cell)
         index = path_cells - low
         return grid[index[..., 0], index[..., 1]].any(axis=1)
+
+
+def inflated_grid(
+    cells: np.ndarray, cover: np.ndarray, radius: float, cell: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """A boolean grid over the cells ``cover (P, 2)`` (plus ``radius``) with every cell of
+    ``cells (M, 2)`` inflated to a disk of ``radius`` metres; returns it and its lowest index."""
+    reach = int(np.ceil(radius / cell))
+    low = cover.min(axis=0) - reach
+    high = cover.max(axis=0) + reach
+    inside = np.all((cells >= low) & (cells <= high), axis=1)
+    grid = np.zeros(tuple(high - low + 1), dtype=bool)
+    grid[tuple((cells[inside] - low).T)] = True
+    offsets = np.arange(-reach, reach + 1) * cell
+    disk = np.hypot(*np.meshgrid(offsets, offsets)) <= radius
+    return binary_dilation(grid, structure=disk), low

@@ -95,7 +95,7 @@ def ground_under_pixels(camera: CameraModel) -> tuple[np.ndarray, np.ndarray]:
     """Flat-ground (forward, left) point seen by each pixel ``(H, W, 2)`` and a sees-ground mask."""
     rays = camera.pixel_rays()
     down = rays[..., 2] < -1e-9
-    distance = np.where(down, -camera.mount_up / np.where(down, rays[..., 2], -1.0), 0.0)
+    distance = np.where(down, -camera.mount[2] / np.where(down, rays[..., 2], -1.0), 0.0)
     ground = camera.mount[:2] + rays[..., :2] * distance[..., None]
     return ground, down
 

@@ -36,14 +36,14 @@ class TurningRegional(SamplingPlanner):
 
     def front_region(self) -> np.ndarray:
         """Pixels ``(H, W)`` of the footprint ahead (computed once per camera)."""
-        if getattr(self, "front_camera_", None) is not self.camera_:
+        if getattr(self, "front_camera_", None) != self.view_camera_:
             self.front_mask_ = front_region_mask(
-                self.camera_,
+                self.view_camera_,
                 self.rover_length_,
                 self.rover_width_ + 2 * self.params.clearance,
                 self.params.front_distance,
             )
-            self.front_camera_ = self.camera_
+            self.front_camera_ = self.view_camera_
         return self.front_mask_
 
     def front_is_low(self, observation: dict[str, Any], info: dict[str, Any]) -> bool:

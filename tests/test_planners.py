@@ -6,6 +6,7 @@ import pytest
 from parce_bench.camera import CameraModel
 from parce_bench.planners.competency import calibrate_threshold, smooth_map
 from parce_bench.planners.costs import earliest_arrival, path_costs
+from parce_bench.planners.detour import detour_lengths
 from parce_bench.planners.dynamics import Dynamics, wrap_angle
 from parce_bench.planners.dynamics_fit import DrivingData, fit_dynamics
 from parce_bench.planners.lqr import LQRTracker
@@ -245,6 +246,38 @@ def test_trajectory_planner_with_horizon_mirror_avoids_what_rises_above_the_hori
     assert kept[through].any() != mirror
 
 
+@pytest.mark.parametrize("levelled", [False, True])
+def test_trajectory_planner_projects_through_the_tilted_camera(levelled):
+    """A frame taken nose down shows near ground where a level camera expects the far ground
+    (or sky): only the levelled projection finds the obstacle under the straight paths."""
+    camera = CameraModel(width=64, height=48)
+    planner = planners.create(
+        "trajectory_regional",
+        n_paths=256,
+        levelled_projection=levelled,
+        smooth_fraction=0.0,
+        memory_replans=0,
+    ).setup(camera=camera, oracle=True)
+    pitch = np.radians(15.0)  # nose down
+    body = np.array(
+        [[np.cos(pitch), 0, np.sin(pitch)], [0, 1, 0], [-np.sin(pitch), 0, np.cos(pitch)]]
+    )
+    tilted = camera.levelled(body)
+    grid = np.stack(np.meshgrid(np.linspace(2.5, 4.0, 7), np.linspace(-0.4, 0.4, 5)), -1)
+    uv, _ = tilted.project_ground_points(grid.reshape(-1, 2))
+    cols, rows = uv[:, 0], uv[:, 1]
+    observation = _observation(camera, False)
+    observation["body_rotation"] = body
+    top, bottom = int(rows.min()), int(np.ceil(rows.max()))
+    observation["unfamiliar_mask"][top:bottom, int(cols.min()) : int(np.ceil(cols.max()))] = True
+    assert planner.frame_camera(observation) == (tilted if levelled else camera)
+    plan = planner.plan(observation, np.zeros(5), np.array([8.0, 0.0]))
+    paths, kept = plan.info["paths"], plan.info["kept"]
+    through = (paths[:, -1, 0] > 4.0) & (np.abs(paths[:, :, 1]).max(axis=1) < 0.3)
+    assert through.any() and kept.any()
+    assert kept[through].any() != levelled
+
+
 def test_planner_parameters_are_checked_and_setup_is_required():
     with pytest.raises(ValueError, match="n_paths"):
         planners.create("baseline", n_paths=0)
@@ -289,6 +322,44 @@ def test_trajectory_planner_remembers_an_obstacle_that_left_the_view(memory_repl
         assert not kept[through].any() and plan.info["remembered"][through].all()
     else:  # the paper's memoryless planner drives straight back into it
         assert kept[through].any() and "remembered" not in plan.info
+
+
+def test_detour_lengths_measure_the_way_round_remembered_cells():
+    cell = 0.2
+    wall = np.floor(np.stack([np.full(21, 6.0), np.linspace(-2.0, 2.0, 21)], 1) / cell)
+    goal = np.array([12.0, 0.0])
+    ends = np.array([[4.0, 0.0], [4.0, 1.5], [4.0, 4.0], [8.0, 0.0]])
+    extra = detour_lengths(wall.astype(np.int64), cell, 0.5, goal, ends)
+    assert extra[0] > 1.0  # straight behind the wall's middle: a long way round
+    assert extra[0] > extra[1] > extra[2] >= 0.0  # the nearer the open side, the shorter
+    assert extra[2] < 0.3 and extra[3] == 0.0  # clear line of sight / already past it
+    np.testing.assert_array_equal(
+        detour_lengths(np.zeros((0, 2), np.int64), cell, 0.5, goal, ends), 0
+    )
+    boxed = np.floor(
+        np.array(
+            [[x, y] for x in (11.0, 13.0) for y in np.linspace(-1, 1, 11)]
+            + [[x, y] for y in (-1.0, 1.0) for x in np.linspace(11, 13, 11)]
+        )
+        / cell
+    )
+    assert (detour_lengths(boxed.astype(np.int64), cell, 0.3, goal, ends) == 0).all()  # walled in
+
+
+@pytest.mark.parametrize("detour_weight", [0.0, 3.0])
+def test_trajectory_planner_heads_for_the_open_side_of_a_remembered_wall(detour_weight):
+    camera = CameraModel(width=64, height=48)
+    planner = planners.create(
+        "trajectory_regional", n_paths=256, detour_weight=detour_weight
+    ).setup(camera=camera, oracle=True)
+    # a 4 m wide wall 6.5 m ahead, beyond every path's reach, offset to the right
+    planner.memory_.remember(np.stack([np.full(41, 6.5), np.linspace(-2.5, 1.5, 41)], 1))
+    plan = planner.plan(_observation(camera, False), np.zeros(5), np.array([14.0, 0.0]))
+    end = plan.states[-1]
+    if detour_weight:
+        assert end[1] > 0.5 and plan.info["detour"].max() > 1.0  # veers left, round the end
+    else:
+        assert abs(end[1]) < 0.5 and "detour" not in plan.info  # the paper's cost: straight on
 
 
 def test_turning_planners_keep_the_papers_memoryless_rule():
