@@ -4,13 +4,14 @@ One planning step (:meth:`SamplingPlanner.plan`):
 
 1. draw ``n_paths`` command sequences (:mod:`.sampler`) and roll them out through the
    dynamics model from the current state;
-2. drop the paths that leave the camera's field of view (:mod:`.projection`);
+2. drop the paths that leave the camera's field of view (:mod:`.projection`; every
+   projection of the replan goes through the camera levelled by the frame's body rotation);
 3. let the planner's competency rule (:meth:`SamplingPlanner.allowed_paths`) keep some paths,
    or answer ``None`` — then the rover performs the safe manoeuvre (:mod:`.safe`);
 4. trajectory planners also drop the paths that cross ground a recent regional map showed
    as unfamiliar (:mod:`.memory`; ``memory_replans=0`` turns this off, as in the paper);
 5. among the kept paths take the earliest to reach the waypoint, else the cheapest
-   (:mod:`.costs`).
+   (:mod:`.costs`; trajectory planners add the way round remembered ground, :mod:`.detour`).
 
 :class:`Baseline` keeps every path in view. Subclasses override :meth:`allowed_paths` only.
 """
