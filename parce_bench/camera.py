@@ -102,6 +102,10 @@ class CameraModel:
         pitches with the body (a 3° pitch moves the ground 2.5 m ahead by 5 rows at 96×128).
         """
         rotation = np.asarray(body_rotation, dtype=np.float64)
+        if rotation.shape != (3, 3) or not np.all(np.isfinite(rotation)):
+            raise ValueError(
+                f"body_rotation must be a finite 3×3 rotation matrix, got shape {rotation.shape}."
+            )
         pitch = math.asin(float(np.clip(-rotation[2, 0], -1.0, 1.0)))
         roll = math.atan2(float(rotation[2, 1]), float(rotation[2, 2]))
         return replace(self, body_roll=roll, body_pitch=pitch)

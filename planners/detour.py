@@ -47,8 +47,8 @@ def detour_lengths(
     pad = int(np.ceil(margin / cell))
     end_cells = np.floor(ends / cell).astype(np.int64)
     goal_cell = np.floor(np.asarray(goal, dtype=np.float64) / cell).astype(np.int64)
-    cover = np.vstack([end_cells, goal_cell, end_cells.min(0) - pad, end_cells.max(0) + pad])
-    cover = np.vstack([cover, goal_cell - pad, goal_cell + pad])
+    corners = np.vstack([end_cells, goal_cell])
+    cover = np.vstack([corners.min(axis=0) - pad, corners.max(axis=0) + pad])
     blocked, low = inflated_grid(np.asarray(cells, dtype=np.int64), cover, radius, cell)
     goal_index = tuple(goal_cell - low)
     blocked[goal_index] = False  # a waypoint on remembered ground must still be reachable

@@ -240,6 +240,8 @@ def test_levelled_camera_projects_where_a_tilted_rover_sees():
         client.removeBody(marker)
     assert max(errors["levelled"]) < 0.75
     assert min(errors["level"]) > 3.0
+    with pytest.raises(ValueError, match="3×3 rotation"):
+        camera.levelled(np.full((3, 3), np.nan))
     env.close()
 
 
