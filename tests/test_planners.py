@@ -166,6 +166,12 @@ def test_safe_turn_goes_to_the_competent_side_and_handles_an_all_low_map():
     assert safe_turn_direction(all_low, 0.8, previous=LEFT, goal_side=-1) == LEFT
 
 
+def _oracle_planner(name, **params):
+    """A planner reading the simulator's mask through a small 64×48 camera."""
+    camera = CameraModel(width=64, height=48)
+    return planners.create(name, **params).setup(camera=camera, oracle=True), camera
+
+
 def _observation(camera, unfamiliar):
     image = np.zeros((camera.height, camera.width, 3), dtype=np.uint8)
     return {"image": image, "unfamiliar_mask": np.full(image.shape[:2], unfamiliar)}
@@ -173,8 +179,7 @@ def _observation(camera, unfamiliar):
 
 @pytest.mark.parametrize("name", PLANNERS[1:])
 def test_a_planner_given_an_all_low_map_returns_the_safe_manoeuvre(name):
-    camera = CameraModel(width=64, height=48)
-    planner = planners.create(name).setup(camera=camera, oracle=True)
+    planner, camera = _oracle_planner(name)
     state = np.array([0.0, 0.0, 0.0, 0.3, 0.0])
     plan = planner.plan(_observation(camera, True), state, np.array([10.0, 0.0]))
     assert plan.safe_response
@@ -185,8 +190,7 @@ def test_a_planner_given_an_all_low_map_returns_the_safe_manoeuvre(name):
 
 @pytest.mark.parametrize("name", PLANNERS)
 def test_every_planner_drives_toward_the_goal_when_competent(name):
-    camera = CameraModel(width=64, height=48)
-    planner = planners.create(name, n_paths=64).setup(camera=camera, oracle=True)
+    planner, camera = _oracle_planner(name, n_paths=64)
     state = np.array([0.0, 0.0, 0.0, 0.0, 0.0])
     plan = planner.plan(_observation(camera, False), state, np.array([8.0, 0.0]))
     assert not plan.safe_response
@@ -196,8 +200,7 @@ def test_every_planner_drives_toward_the_goal_when_competent(name):
 
 
 def test_trajectory_planner_avoids_a_low_block_ahead():
-    camera = CameraModel(width=64, height=48)
-    planner = planners.create("trajectory_regional", n_paths=256).setup(camera=camera, oracle=True)
+    planner, camera = _oracle_planner("trajectory_regional", n_paths=256)
     observation = _observation(camera, False)
     observation["unfamiliar_mask"][22:32, 26:38] = True  # an obstacle 2.5 – 3.5 m ahead
     plan = planner.plan(observation, np.zeros(5), np.array([8.0, 0.0]))
@@ -233,10 +236,9 @@ def test_horizon_mirror_copies_what_is_above_the_horizon_onto_the_ground_below()
 def test_trajectory_planner_with_horizon_mirror_avoids_what_rises_above_the_horizon(mirror):
     """The paper's footprint check reads ground pixels only, so an obstacle whose map is low
     only above the horizon (its top against the sky) does not count — unless mirrored."""
-    camera = CameraModel(width=64, height=48)
-    planner = planners.create(
+    planner, camera = _oracle_planner(
         "trajectory_regional", n_paths=256, horizon_mirror=mirror, memory_replans=0
-    ).setup(camera=camera, oracle=True)
+    )
     observation = _observation(camera, False)
     observation["unfamiliar_mask"][2:9, 28:36] = True  # above the horizon (row 15): 3–5 m
     plan = planner.plan(observation, np.zeros(5), np.array([8.0, 0.0]))
@@ -250,14 +252,13 @@ def test_trajectory_planner_with_horizon_mirror_avoids_what_rises_above_the_hori
 def test_trajectory_planner_projects_through_the_tilted_camera(levelled):
     """A frame taken nose down shows near ground where a level camera expects the far ground
     (or sky): only the levelled projection finds the obstacle under the straight paths."""
-    camera = CameraModel(width=64, height=48)
-    planner = planners.create(
+    planner, camera = _oracle_planner(
         "trajectory_regional",
         n_paths=256,
         levelled_projection=levelled,
         smooth_fraction=0.0,
         memory_replans=0,
-    ).setup(camera=camera, oracle=True)
+    )
     pitch = np.radians(15.0)  # nose down
     body = np.array(
         [[np.cos(pitch), 0, np.sin(pitch)], [0, 1, 0], [-np.sin(pitch), 0, np.cos(pitch)]]
@@ -306,10 +307,9 @@ def test_ground_memory_blocks_paths_through_remembered_cells_for_a_while():
 
 @pytest.mark.parametrize("memory_replans", [0, 15])
 def test_trajectory_planner_remembers_an_obstacle_that_left_the_view(memory_replans):
-    camera = CameraModel(width=64, height=48)
-    planner = planners.create(
+    planner, camera = _oracle_planner(
         "trajectory_regional", n_paths=256, memory_replans=memory_replans
-    ).setup(camera=camera, oracle=True)
+    )
     seen = _observation(camera, False)
     seen["unfamiliar_mask"][22:32, 26:38] = True  # an obstacle 2.5 – 3.5 m ahead
     planner.plan(seen, np.zeros(5), np.array([8.0, 0.0]))
@@ -348,10 +348,9 @@ def test_detour_lengths_measure_the_way_round_remembered_cells():
 
 @pytest.mark.parametrize("detour_weight", [0.0, 3.0])
 def test_trajectory_planner_heads_for_the_open_side_of_a_remembered_wall(detour_weight):
-    camera = CameraModel(width=64, height=48)
-    planner = planners.create(
+    planner, camera = _oracle_planner(
         "trajectory_regional", n_paths=256, detour_weight=detour_weight
-    ).setup(camera=camera, oracle=True)
+    )
     # a 4 m wide wall 6.5 m ahead, beyond every path's reach, offset to the right
     planner.memory_.remember(np.stack([np.full(41, 6.5), np.linspace(-2.5, 1.5, 41)], 1))
     plan = planner.plan(_observation(camera, False), np.zeros(5), np.array([14.0, 0.0]))
@@ -363,8 +362,7 @@ def test_trajectory_planner_heads_for_the_open_side_of_a_remembered_wall(detour_
 
 
 def test_turning_planners_keep_the_papers_memoryless_rule():
-    camera = CameraModel(width=64, height=48)
-    planner = planners.create("turning_regional", n_paths=64).setup(camera=camera, oracle=True)
+    planner, camera = _oracle_planner("turning_regional", n_paths=64)
     seen = _observation(camera, False)
     seen["unfamiliar_mask"][22:32, 26:38] = True
     assert planner.plan(seen, np.zeros(5), np.array([8.0, 0.0])).safe_response
