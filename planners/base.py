@@ -38,6 +38,7 @@ from .detour import detour_lengths
 from .dynamics import Dynamics, wrap_angle
 from .memory import GroundMemory
 from .projection import (
+    continue_straight,
     footprint_points,
     ground_under_pixels,
     horizon_mirror_rows,
@@ -90,6 +91,9 @@ class SamplingPlannerParams:
         horizon_mirror: cap each ground pixel of the regional map by its mirror image above
             the horizon (:func:`.projection.mirror_above_horizon`), so the part of an
             upright obstacle against the sky counts; False = the paper's map.
+        lookahead: metres of straight continuation past each path's end that the footprint
+            and memory checks also cover (:func:`.projection.continue_straight`), so a slow
+            path that stops just short of an obstacle does not count as safe; 0 = the paper.
     """
 
     n_paths: int = 128
@@ -119,6 +123,7 @@ class SamplingPlannerParams:
     detour_weight: float = 3.0
     levelled_projection: bool = True
     horizon_mirror: bool = False
+    lookahead: float = 0.0
 
     def __post_init__(self) -> None:
         checks = {
@@ -136,6 +141,7 @@ class SamplingPlannerParams:
             "memory_replans": self.memory_replans >= 0,
             "memory_range": self.memory_range > 0,
             "detour_weight": self.detour_weight >= 0,
+            "lookahead": self.lookahead >= 0,
         }
         bad = [name for name, ok in checks.items() if not ok]
         if bad:
@@ -243,7 +249,8 @@ class SamplingPlanner(Planner):
             self.remember_low_ground(info["map"], state)
         if allowed is not None and self.remembers_low_ground and len(self.memory_):
             radius = self.rover_width_ / 2 + p.clearance
-            remembered = self.memory_.blocked(paths[..., :2], radius, keep_clear=state[:2])
+            checked = continue_straight(paths, p.lookahead)[..., :2]
+            remembered = self.memory_.blocked(checked, radius, keep_clear=state[:2])
             info["remembered"] = remembered
             allowed = allowed & ~remembered
         if allowed is None or not allowed.any():
@@ -323,7 +330,7 @@ class SamplingPlanner(Planner):
     ) -> np.ndarray:
         """Minimum map value under each path's footprint ``(N,)``."""
         points = footprint_points(
-            paths,
+            continue_straight(paths, self.params.lookahead),
             state,
             self.rover_length_ + 2 * self.params.clearance,
             self.rover_width_ + 2 * self.params.clearance,

@@ -61,6 +61,25 @@ def footprint_points(
     return to_rover_frame(world, state)
 
 
+def continue_straight(paths: np.ndarray, distance: float, step: float = 0.2) -> np.ndarray:
+    """Paths ``(N, K + 1, 5)`` with poses appended straight on from each end for ``distance`` m.
+
+    Checking the ground a path would need next (its look-ahead) keeps the planner from
+    choosing a short, slow path that stops just in front of an obstacle: such a path is safe
+    for the next replan, but leaves the rover facing a wall it then creeps toward. The
+    appended poses keep the final heading; ``distance = 0`` returns ``paths`` unchanged.
+    """
+    if distance <= 0:
+        return paths
+    count = int(np.ceil(distance / step))
+    ahead = np.linspace(distance / count, distance, count)
+    final = paths[:, -1:, :]
+    extra = np.repeat(final, len(ahead), axis=1).copy()
+    extra[..., 0] += ahead * np.cos(final[..., 2])
+    extra[..., 1] += ahead * np.sin(final[..., 2])
+    return np.concatenate([paths, extra], axis=1)
+
+
 def in_field_of_view(camera: CameraModel, points: np.ndarray) -> np.ndarray:
     """Whether each path's points ``(N, K + 1, 2)`` (rover frame) stay in the camera's view.
 

@@ -12,6 +12,7 @@ from parce_bench.planners.dynamics_fit import DrivingData, fit_dynamics
 from parce_bench.planners.lqr import LQRTracker
 from parce_bench.planners.memory import GroundMemory
 from parce_bench.planners.projection import (
+    continue_straight,
     footprint_points,
     front_region_mask,
     ground_under_pixels,
@@ -359,6 +360,35 @@ def test_trajectory_planner_heads_for_the_open_side_of_a_remembered_wall(detour_
         assert end[1] > 0.5 and plan.info["detour"].max() > 1.0  # veers left, round the end
     else:
         assert abs(end[1]) < 0.5 and "detour" not in plan.info  # the paper's cost: straight on
+
+
+def test_continue_straight_appends_poses_along_the_final_heading():
+    paths = np.zeros((2, 4, 5))
+    paths[0, :, 0] = [0.0, 0.1, 0.2, 0.3]  # heading 0
+    paths[1, :, 2] = np.pi / 2  # standing still, facing +y
+    longer = continue_straight(paths, 1.0, step=0.25)
+    assert longer.shape == (2, 8, 5)
+    np.testing.assert_array_equal(longer[:, :4], paths)
+    np.testing.assert_allclose(longer[0, 4:, 0], [0.55, 0.8, 1.05, 1.3])
+    np.testing.assert_allclose(longer[1, 4:, 1], [0.25, 0.5, 0.75, 1.0])
+    np.testing.assert_allclose(longer[1, 4:, 0], 0.0, atol=1e-12)
+    assert continue_straight(paths, 0.0) is paths
+
+
+@pytest.mark.parametrize("lookahead", [0.0, 2.0])
+def test_lookahead_rules_out_slow_paths_that_stop_in_front_of_an_obstacle(lookahead):
+    planner, camera = _oracle_planner("trajectory_regional", n_paths=256, lookahead=lookahead)
+    planner.memory_.remember(np.stack([np.full(11, 4.0), np.linspace(-1.0, 1.0, 11)], 1))
+    plan = planner.plan(_observation(camera, False), np.zeros(5), np.array([10.0, 0.0]))
+    paths, kept = plan.info["paths"], plan.info["kept"]
+    # straight on, stopping 1.6 – 2.4 m short of a wall 4 m ahead
+    end = paths[:, -1, 0]
+    short = (np.abs(paths[:, :, 1]).max(axis=1) < 0.05) & (end > 1.6) & (end < 2.4)
+    assert short.any()
+    if lookahead:
+        assert not kept[short].any()
+    else:
+        assert kept[short].all()
 
 
 def test_turning_planners_keep_the_papers_memoryless_rule():
