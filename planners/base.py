@@ -49,6 +49,7 @@ from .projection import (
 )
 from .safe import safe_manoeuvre, safe_turn_direction
 from .sampler import sample_commands
+from .stall import StallDetector, ground_ahead
 
 #: Husky footprint (m), used until the simulator tells the planner the real one.
 DEFAULT_ROVER_LENGTH = 0.99
@@ -94,6 +95,10 @@ class SamplingPlannerParams:
         lookahead: metres of straight continuation past each path's end that the footprint
             and memory checks also cover (:func:`.projection.continue_straight`), so a slow
             path that stops just short of an obstacle does not count as safe; 0 = the paper.
+        stall_recovery: when the rover moved less than a quarter of the last plan's way
+            (it pushes against something the map missed; :mod:`.stall`), back away with the
+            safe manoeuvre and remember the ground ahead of the bumper as blocked; False =
+            the paper, which keeps pushing until the time limit.
     """
 
     n_paths: int = 128
@@ -124,6 +129,7 @@ class SamplingPlannerParams:
     levelled_projection: bool = True
     horizon_mirror: bool = False
     lookahead: float = 0.0
+    stall_recovery: bool = False
 
     def __post_init__(self) -> None:
         checks = {
@@ -194,6 +200,7 @@ class SamplingPlanner(Planner):
         self.dynamics_ = dynamics or Dynamics(alpha=p.alpha, beta=p.beta)
         self.rover_length_, self.rover_width_ = rover_length, rover_width
         self.memory_ = GroundMemory(p.memory_replans)
+        self.stall_ = StallDetector()
         self.view_camera_: CameraModel | None = None
         self.look_through(camera)
         self.reset(seed=0)
@@ -222,6 +229,7 @@ class SamplingPlanner(Planner):
         self.rng_ = np.random.default_rng(seed)
         self.last_turn_: float | None = None
         self.memory_.reset()
+        self.stall_.reset()
         return self
 
     # --- one planning step ---------------------------------------------------------------
@@ -244,6 +252,11 @@ class SamplingPlanner(Planner):
         in_view = in_field_of_view(self.view_camera_, to_rover_frame(paths[..., :2], state))
         info: dict[str, Any] = {"paths": paths, "in_view": in_view}
         self.memory_.tick()
+        if p.stall_recovery and self.stall_.stalled(state, goal):
+            info["stalled"] = True
+            if self.remembers_low_ground:
+                self.memory_.remember(ground_ahead(state, self.rover_length_, self.rover_width_))
+            return self._safe_response(state, goal, info)
         allowed = self.allowed_paths(observation, state, paths, in_view, info)
         if self.remembers_low_ground and "map" in info:
             self.remember_low_ground(info["map"], state)
@@ -278,6 +291,8 @@ class SamplingPlanner(Planner):
         chosen = int(candidates[local])
         info["chosen"] = chosen
         self.last_turn_ = None
+        drive_steps = min(end, round(p.cmd_time / self.dynamics_.dt))
+        self.stall_.expect(state, paths[chosen, drive_steps], goal)
         return Plan(states=paths[chosen, : end + 1], commands=commands[chosen, :end], info=info)
 
     def allowed_paths(
@@ -340,6 +355,7 @@ class SamplingPlanner(Planner):
         return min_competency_along(self.view_camera_, competency_map, points)
 
     def _safe_response(self, state: np.ndarray, goal: np.ndarray, info: dict[str, Any]) -> Plan:
+        self.stall_.reset()  # backing up is meant to cover little ground
         bearing = wrap_angle(np.arctan2(goal[1] - state[1], goal[0] - state[0]) - state[2])
         direction = safe_turn_direction(
             info.get("map"), self.regional_threshold_, self.last_turn_, float(np.sign(bearing))

@@ -24,6 +24,7 @@ from parce_bench.planners.projection import (
 )
 from parce_bench.planners.safe import LEFT, RIGHT, safe_turn_direction
 from parce_bench.planners.sampler import sample_commands
+from parce_bench.planners.stall import StallDetector, ground_ahead
 from parce_bench.registry import planners
 
 PLANNERS = [
@@ -389,6 +390,48 @@ def test_lookahead_rules_out_slow_paths_that_stop_in_front_of_an_obstacle(lookah
         assert not kept[short].any()
     else:
         assert kept[short].all()
+
+
+def test_stall_detector_compares_the_way_moved_with_the_way_planned():
+    detector = StallDetector(ratio=0.25, min_planned=0.5)
+    goal = np.array([10.0, 0.0])
+    assert not detector.stalled(np.zeros(2), goal)  # nothing planned yet
+    detector.expect(np.zeros(2), np.array([1.6, 0.0]), goal)
+    assert detector.stalled(np.array([0.3, 0.0]), goal)
+    assert not detector.stalled(np.array([1.2, 0.1]), goal)
+    assert not detector.stalled(np.array([0.1, 0.0]), np.array([3.0, 3.0]))  # new waypoint
+    detector.expect(np.zeros(2), np.array([0.3, 0.0]), goal)  # creeping on purpose
+    assert not detector.stalled(np.zeros(2), goal)
+    with pytest.raises(ValueError, match="ratio"):
+        StallDetector(ratio=1.5)
+    ahead = ground_ahead(np.array([1.0, 2.0, np.pi / 2]), length=1.0, width=0.6, depth=0.4)
+    assert ahead.shape == (25, 2)
+    np.testing.assert_allclose([ahead[:, 1].min(), ahead[:, 1].max()], [2.5, 2.9])
+    np.testing.assert_allclose([ahead[:, 0].min(), ahead[:, 0].max()], [0.7, 1.3])
+
+
+@pytest.mark.parametrize("stall_recovery", [False, True])
+def test_a_stalled_rover_backs_away_and_remembers_what_stopped_it(stall_recovery):
+    planner, camera = _oracle_planner(
+        "trajectory_regional", n_paths=128, stall_recovery=stall_recovery
+    )
+    goal, state = np.array([10.0, 0.0]), np.zeros(5)
+    first = planner.plan(_observation(camera, False), state, goal)
+    assert not first.safe_response and first.states[20, 0] > 0.5  # a drive of over 0.5 m
+    again = planner.plan(_observation(camera, False), state, goal)  # but it did not move
+    if stall_recovery:
+        assert again.safe_response and again.info["stalled"]
+        cells = (planner.memory_.cells() + 0.5) * planner.memory_.cell
+        assert len(cells) and cells[:, 0].min() > 0.4 and cells[:, 0].max() < 1.0
+        # after the manoeuvre (backed up, turned) the next plans keep off the blocked ground
+        after = planner.plan(_observation(camera, False), again.states[-1], goal)
+        assert after.info["remembered"].any()
+        if not after.safe_response:
+            chosen = after.info["paths"][after.info["chosen"], :, :2]
+            gap = np.hypot(*(chosen[:, None] - cells[None]).T).min()
+            assert gap > planner.rover_width_ / 2
+    else:
+        assert not again.safe_response and "stalled" not in again.info
 
 
 def test_turning_planners_keep_the_papers_memoryless_rule():
