@@ -284,6 +284,8 @@ def test_trajectory_planner_projects_through_the_tilted_camera(levelled):
 def test_planner_parameters_are_checked_and_setup_is_required():
     with pytest.raises(ValueError, match="n_paths"):
         planners.create("baseline", n_paths=0)
+    with pytest.raises(ValueError, match="lookahead"):
+        planners.create("trajectory_both", lookahead=-1.0)
     with pytest.raises(TypeError, match="no parameter"):
         planners.create("baseline", n_path=3)
     with pytest.raises(Exception, match="setup"):
