@@ -101,6 +101,10 @@ def to_dataclass(node: DictConfig | dict[str, Any] | None, cls: type[T], where: 
         return OmegaConf.to_object(merged)
     except OmegaConfBaseException as error:
         raise ConfigError(f"Bad value in '{where}': {error}") from error
+    except ConfigError:
+        raise
+    except ValueError as error:  # a range check in the dataclass's __post_init__
+        raise ConfigError(f"Bad value in '{where}': {error}") from error
 
 
 def load_profile(name: str) -> ProfileConfig:

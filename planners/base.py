@@ -151,7 +151,10 @@ class SamplingPlannerParams:
         }
         bad = [name for name, ok in checks.items() if not ok]
         if bad:
-            raise ValueError(f"Bad planner parameter(s) {bad}: {self!r}")
+            values = ", ".join(f"{name}={getattr(self, name)!r}" for name in bad)
+            raise ValueError(
+                f"Bad planner parameter(s): {values} (allowed ranges: SamplingPlannerParams)."
+            )
 
 
 class SamplingPlanner(Planner):

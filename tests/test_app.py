@@ -51,6 +51,16 @@ def test_plugin_nodes_come_from_parameter_dataclasses():
             compose("config", overrides=["estimator.nokey=1"])
 
 
+def test_an_out_of_range_plugin_value_is_a_config_error_naming_it():
+    register_configs()
+    with initialize_config_module(config_module="parce_bench.conf", version_base="1.3"):
+        cfg = compose("config", overrides=["planner.lookahead=-1"])
+    data = dict(cfg.planner)
+    data.pop("name")
+    with pytest.raises(ConfigError, match=r"'planner'.*lookahead=-1\.0"):
+        to_dataclass(data, REGISTRIES["planner"].get("trajectory_both").Params, "planner")
+
+
 def test_profiles_validate():
     register_configs()
     with initialize_config_module(config_module="parce_bench.conf", version_base="1.3"):
