@@ -109,6 +109,7 @@ def evaluate_overall(
     timed = np.concatenate([test.images, ood.images])[: config.timing_images]
     section["seconds_per_image"] = seconds_per_image(estimator.score, timed)
     section["threads"] = torch.get_num_threads()
+    section["learned"] = estimator.learned_scalars()
     section["accuracy"] = float(correct.mean())
     section["misclassified"] = int((~correct).sum())
     return section, groups
@@ -137,6 +138,7 @@ def evaluate_regional(
     timed = np.concatenate([test.images, ood.images])[: config.timing_images]
     section["seconds_per_image"] = seconds_per_image(mapper.map, timed)
     section["threads"] = torch.get_num_threads()
+    section["learned"] = mapper.learned_scalars()
     return section, groups, ood_maps
 
 

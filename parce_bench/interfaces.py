@@ -119,6 +119,26 @@ class Plugin(ABC):  # noqa: B024 - abstract through its subclasses
             if key.endswith("_") and not key.startswith("_") and key != "models_"
         }
 
+    def learned_scalars(self) -> dict[str, float | int | bool | str]:
+        """The learned state's single values (e.g. PaRCE's calibrated ``z_`` as ``"z"``).
+
+        Recorded in results.json beside the scores, so a calibrated run says what it chose.
+        Arrays of more than one value are left out.
+        """
+        out: dict[str, float | int | bool | str] = {}
+        for key, value in self.get_state().items():
+            if key == "fitted_":
+                continue
+            if isinstance(value, torch.Tensor):
+                value = value.detach().cpu().numpy()
+            if isinstance(value, np.ndarray | np.generic):
+                if value.size != 1:
+                    continue
+                value = value.item()
+            if isinstance(value, bool | int | float | str):
+                out[key.rstrip("_")] = value
+        return out
+
     def set_state(self, state: dict[str, Any]) -> None:
         """Restore what :meth:`get_state` returned."""
         for key, value in state.items():

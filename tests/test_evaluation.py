@@ -50,6 +50,9 @@ def test_evaluate_writes_the_design_schema(tmp_path, quick_dataset, quick_profil
     _check_pair(regional["id_vs_unfamiliar"], [test.images[..., 0].size, int(ood.masks.sum())])
     _check_pair(regional["familiar_vs_unfamiliar"], [int((~ood.masks).sum()), int(ood.masks.sum())])
     assert results["config"]["estimator"]["name"] == "parce"
+    # what calibration chose is recorded beside the scores
+    assert overall["learned"] == {"z": perception.estimator.z_}
+    assert regional["learned"] == perception.mapper.learned_scalars()
     for stem in ("overall", "regional"):
         for ext in ("md", "csv", "tex"):
             assert (tmp_path / f"{stem}.{ext}").stat().st_size > 0

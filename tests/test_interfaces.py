@@ -52,3 +52,23 @@ def test_unfitted_use_raises():
 def test_constant_estimator_value_is_validated():
     with pytest.raises(ValueError, match=r"\[0, 1\]"):
         estimators.create("none", value=3.0)
+
+
+def test_learned_scalars_keep_single_values_only():
+    import torch
+
+    from parce_bench.interfaces import OverallEstimator
+
+    class Fitted(OverallEstimator):
+        def _fit(self, models, train, holdout):
+            self.z_ = 0.45
+            self.count_ = np.int64(3)
+            self.scale_ = torch.tensor([2.0])
+            self.mu_ = np.arange(4.0)  # a per-class array: not a single value
+
+        def _score(self, x):
+            return x.mean(dim=(1, 2, 3))
+
+    estimator = Fitted().fit(None, None, None)
+    assert estimator.learned_scalars() == {"z": 0.45, "count": 3, "scale": 2.0}
+    assert estimators.create("none").learned_scalars() == {}

@@ -216,6 +216,11 @@ def run(cfg: DictConfig, ctx: Any) -> dict[str, Any]:
             "dynamics": dynamics_fit.as_dict() if dynamics_fit else None,
             "estimator": None if nav.oracle else str(cfg.estimator.name),
             "mapper": None if nav.oracle else str(cfg.mapper.name),
+            "learned": {
+                kind: parts[kind].learned_scalars()
+                for kind in ("estimator", "mapper")
+                if not nav.oracle and parts.get(kind) is not None
+            },
             "oracle": nav.oracle,
             "real_time_factor": sum(t.navigation_time for t in mine) / wall if wall else None,
             "torch_threads": torch.get_num_threads(),
