@@ -17,6 +17,7 @@ formula on its hole loss ℓ_s, without the p_ĉ factor; every pixel takes its s
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, fields
 from typing import ClassVar
 
@@ -93,12 +94,16 @@ def _softmax(classifier: torch.nn.Module, x: torch.Tensor) -> torch.Tensor:
 @dataclass
 class ParceParams:
     """Attributes:
-    z: the z-score of the confidence value (Φ⁻¹(0.95) for the paper's N = 95).
-    calibrate_z: pick z on the holdout split instead (grid 0..5, step 0.05).
+    z: the z-score of the confidence value (Φ⁻¹(0.95) for the paper's N = 95); used as is
+        when ``calibrate_z`` is false.
+    calibrate_z: pick z on the holdout split instead, as the authors' later code does: the
+        z of the grid 0..5 (step 0.05) whose mean holdout score is closest to the
+        classifier's holdout accuracy. The default: on the default dataset it separates
+        OOD images better (correct–OOD AUROC 0.954 vs 0.928 with the fixed z; README).
     """
 
     z: float = Z_95
-    calibrate_z: bool = False
+    calibrate_z: bool = True
 
 
 class ParceOverall(OverallEstimator):
@@ -135,6 +140,15 @@ class ParceOverall(OverallEstimator):
                 for z in Z_GRID
             ]
             self.z_ = float(Z_GRID[int(np.argmin(np.abs(np.array(means) - accuracy)))])
+            if self.z_ in (Z_GRID[0], Z_GRID[-1]):
+                # at the grid's end the rule could not match the accuracy: at 5 the
+                # reconstruction factor is ~1 everywhere and the score is nearly p_ĉ alone
+                warnings.warn(
+                    f"PaRCE's calibrated z hit the end of its grid (z = {self.z_:g}): the mean "
+                    f"holdout score cannot match the holdout accuracy ({accuracy:.3f}) — "
+                    "typically an under-trained classifier. Consider calibrate_z=false.",
+                    stacklevel=2,
+                )
 
     def _score(self, x: torch.Tensor) -> torch.Tensor:
         losses, probs = self._losses_and_probs(x)

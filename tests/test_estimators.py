@@ -1,6 +1,7 @@
 """PaRCE and the baselines: the formula, novelty ordering, bad input, helpers."""
 
 import dataclasses
+import warnings
 
 import numpy as np
 import pytest
@@ -10,6 +11,8 @@ from scipy.stats import norm
 from parce_bench.estimators.ood_baselines import MCDropoutEstimator
 from parce_bench.estimators.padim import PadimMap
 from parce_bench.estimators.parce import (
+    Z_95,
+    Z_GRID,
     ParceOverall,
     ParceRegional,
     class_statistics,
@@ -23,6 +26,7 @@ from parce_bench.metrics import auroc
 from parce_bench.models import Classifier
 from parce_bench.registry import estimators
 from parce_bench.segmentation import colour_segments, segment_means
+from parce_bench.training import predict_logits
 
 
 def test_parce_formula_matches_a_direct_numpy_computation():
@@ -56,8 +60,34 @@ def test_class_statistics_use_ddof_0_and_need_every_class():
         class_statistics(np.array([1.0]), np.array([0]), ["a", "b"])
 
 
+def test_parce_z_is_calibrated_by_default_or_fixed_on_request(models, quick_dataset):
+    train, holdout = quick_dataset["train"], quick_dataset["holdout"]
+    fixed = ParceOverall(calibrate_z=False).fit(models, train, holdout)
+    assert fixed.z_ == Z_95
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        calibrated = ParceOverall().fit(models, train, holdout)
+    chosen = calibrated.z_
+    assert chosen in Z_GRID and chosen != Z_95
+    # a z at the grid's end (the 4-epoch test classifier is under-confident: z = 5) is warned
+    warned = any("end of its grid" in str(w.message) for w in caught)
+    assert warned == (chosen in (Z_GRID[0], Z_GRID[-1]))
+    # the rule: the grid's z whose mean holdout score is closest to the holdout accuracy
+    predicted = predict_logits(models.classifier, holdout.images).argmax(dim=1).numpy()
+    accuracy = float((predicted == holdout.labels).mean())
+    gaps = []
+    for z in Z_GRID:
+        calibrated.z_ = float(z)
+        gaps.append(abs(calibrated.score(holdout.images).mean() - accuracy))
+    assert Z_GRID[int(np.argmin(gaps))] == pytest.approx(chosen)
+
+
 def test_novel_object_lowers_parce_overall(models, quick_dataset, novel_images):
-    parce = ParceOverall().fit(models, quick_dataset["train"], quick_dataset["holdout"])
+    # the paper's fixed z: on the test models calibration ends at z = 5 (above), where the
+    # reconstruction factor, the part that notices novelty, is ~1 for every frame
+    parce = ParceOverall(calibrate_z=False).fit(
+        models, quick_dataset["train"], quick_dataset["holdout"]
+    )
     novel, _ = novel_images
     id_scores = parce.score(quick_dataset["test"].images[: len(novel)])
     novel_scores = parce.score(novel)

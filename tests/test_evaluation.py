@@ -31,10 +31,10 @@ def _check_pair(section, n=None):
 
 
 def test_evaluate_writes_the_design_schema(tmp_path, quick_dataset, quick_profile, models):
-    cfg = _compose("estimator=parce", "mapper=parce", "estimator.calibrate_z=true")
+    cfg = _compose("estimator=parce", "mapper=parce")
     ctx = RunContext(output_dir=tmp_path, profile=quick_profile, cache=ArtifactCache())
     perception = prepare_perception(cfg, ctx, splits=quick_dataset)
-    assert perception.estimator.z_ != cfg.estimator.z  # calibrated on the holdout split
+    assert perception.estimator.z_ != cfg.estimator.z  # calibrated on the holdout (default)
     evaluate(cfg, ctx, perception)
 
     results = json.loads((tmp_path / "results.json").read_text())
