@@ -147,7 +147,7 @@ class ParceOverall(OverallEstimator):
                     f"PaRCE's calibrated z hit the end of its grid (z = {self.z_:g}): the mean "
                     f"holdout score cannot match the holdout accuracy ({accuracy:.3f}) — "
                     "typically an under-trained classifier. Consider calibrate_z=false.",
-                    stacklevel=2,
+                    stacklevel=3,  # the caller of fit(), not the fit wrapper
                 )
 
     def _score(self, x: torch.Tensor) -> torch.Tensor:
