@@ -143,10 +143,15 @@ class ParceOverall(OverallEstimator):
             if self.z_ in (Z_GRID[0], Z_GRID[-1]):
                 # at the grid's end the rule could not match the accuracy: at 5 the
                 # reconstruction factor is ~1 everywhere and the score is nearly p_ĉ alone
+                why = (
+                    "the classifier is under-confident (typically under-trained)"
+                    if self.z_ == Z_GRID[-1]
+                    else "the classifier is over-confident"
+                )
                 warnings.warn(
-                    f"PaRCE's calibrated z hit the end of its grid (z = {self.z_:g}): the mean "
-                    f"holdout score cannot match the holdout accuracy ({accuracy:.3f}) — "
-                    "typically an under-trained classifier. Consider calibrate_z=false.",
+                    f"PaRCE's calibrated z hit the end of its grid (z = {self.z_:g}): no z "
+                    f"brings the mean holdout score to the holdout accuracy ({accuracy:.3f}); "
+                    f"{why}. Consider calibrate_z=false (the paper's fixed z).",
                     stacklevel=3,  # the caller of fit(), not the fit wrapper
                 )
 
