@@ -185,7 +185,9 @@ def test_non_probabilistic_scores_get_thresholds_calibrated_on_holdout_id(models
     scores = energy.score(holdout)
     assert used["overall"] == pytest.approx(calibrate_threshold(scores, 0.9))
     assert np.mean(scores > used["overall"]) == pytest.approx(0.9, abs=0.05)
-    assert used["overall_source"].startswith("calibrated")
+    assert used["overall_source"] == "calibrated: 90% of holdout ID exceed"
+    finer = thresholds(planner, parts, NavigationConfig(threshold_share=0.998))
+    assert finer["regional_source"] == "calibrated: 99.8% of holdout ID exceed"  # not "100%"
     kernel = int(round(planner.params.smooth_fraction * holdout.shape[1])) | 1
     pixels = np.stack([smooth_map(m, kernel) for m in recon.map(holdout)])
     assert used["regional"] == pytest.approx(calibrate_threshold(pixels, 0.9))

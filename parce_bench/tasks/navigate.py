@@ -104,7 +104,8 @@ def thresholds(planner: Any, parts: dict[str, Any], nav: NavigationConfig) -> di
                 kernel = int(round(planner.params.smooth_fraction * holdout.shape[1])) | 1
                 scores = np.stack([smooth_map(m, kernel) for m in plugin.map(holdout)])
             out[kind] = calibrate_threshold(scores, nav.threshold_share)
-            out[f"{kind}_source"] = f"calibrated: {nav.threshold_share:.0%} of holdout ID exceed"
+            share = f"{100 * nav.threshold_share:g}%"  # 99.8 %, not a rounded 100 %
+            out[f"{kind}_source"] = f"calibrated: {share} of holdout ID exceed"
     return out
 
 
