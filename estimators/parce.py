@@ -34,6 +34,7 @@ from parce_bench.segmentation import (
     hole_error,
     masked_passes,
     one_per_segment,
+    scaled_pixels,
     segment,
     segment_means,
 )
@@ -179,6 +180,11 @@ class ParceRegionalParams(SegmenterParams):
         smoothing_kernel: pooling kernel as a fraction of the image height (31/240 in the
             reference navigation code); rounded to an odd number of pixels.
         pass_batch: inpainting passes per forward call (bounds memory).
+        fit_min_segment_pixels: smallest segment (at 240×320, scaled by area) whose hole loss
+            enters the holdout statistics; None = ``min_segment_pixels``, one rule for
+            fitting and mapping. The reference segments with a small minimum (80) and fits
+            on segments of at least 1000 pixels only, so thin parts (ladder legs, an
+            astronaut's legs) keep segments of their own at mapping time.
     """
 
     z: float = Z_95
@@ -187,6 +193,7 @@ class ParceRegionalParams(SegmenterParams):
     smoothing: str = "none"
     smoothing_kernel: float = 31 / 240
     pass_batch: int = 256
+    fit_min_segment_pixels: int | None = None
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -199,6 +206,10 @@ class ParceRegionalParams(SegmenterParams):
                 raise ValueError(f"{key} must be one of {allowed}, got {getattr(self, key)!r}.")
         if not 0 < self.smoothing_kernel <= 1 or self.pass_batch < 1:
             raise ValueError("smoothing_kernel must be in (0, 1] and pass_batch ≥ 1.")
+        if self.fit_min_segment_pixels is not None and self.fit_min_segment_pixels < 1:
+            raise ValueError(
+                f"fit_min_segment_pixels must be ≥ 1 or None, got {self.fit_min_segment_pixels}."
+            )
 
 
 def smooth_map(maps: torch.Tensor, method: str, kernel_fraction: float) -> torch.Tensor:
@@ -251,11 +262,16 @@ class ParceRegional(RegionalMapper):
         return results
 
     def _fit(self, models: PerceptionModels, train: ImageSet, holdout: ImageSet) -> None:
+        smallest = self.params.fit_min_segment_pixels
+        if smallest is not None:
+            smallest = scaled_pixels(smallest, holdout.images.shape[1:3])
         losses, labels = [], []
         with torch.no_grad():
             for start in range(0, len(holdout), FIT_BATCH):
                 x = to_tensor(holdout.images[start : start + FIT_BATCH])
-                for i, (_, segment_loss) in enumerate(self.segment_losses(x)):
+                for i, (segments, segment_loss) in enumerate(self.segment_losses(x)):
+                    if smallest is not None:
+                        segment_loss = segment_loss[torch.bincount(segments.ravel()) >= smallest]
                     losses.append(segment_loss.numpy())
                     labels.append(np.full(len(segment_loss), holdout.labels[start + i]))
         self.mu_, self.sigma_ = class_statistics(

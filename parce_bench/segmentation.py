@@ -59,9 +59,14 @@ def segment(image: np.ndarray, params: SegmenterParams) -> np.ndarray:
         image,
         scale=params.scale * factor,
         sigma=params.sigma,
-        min_size=max(1, round(params.min_segment_pixels * factor)),
+        min_size=scaled_pixels(params.min_segment_pixels, image.shape[:2]),
     )
     return labels.astype(np.int64)
+
+
+def scaled_pixels(pixels_at_reference: int, image_size: tuple[int, int]) -> int:
+    """A pixel count quoted at 240×320, scaled to an image of ``image_size`` (at least 1)."""
+    return max(1, round(pixels_at_reference * image_size[0] * image_size[1] / REFERENCE_AREA))
 
 
 def segment_batch(images: np.ndarray, params: SegmenterParams) -> np.ndarray:

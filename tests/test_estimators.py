@@ -25,7 +25,7 @@ from parce_bench.interfaces import NotFittedError, PerceptionModels
 from parce_bench.metrics import auroc
 from parce_bench.models import Classifier
 from parce_bench.registry import estimators
-from parce_bench.segmentation import colour_segments, segment_means
+from parce_bench.segmentation import colour_segments, scaled_pixels, segment_means
 from parce_bench.training import predict_logits
 
 
@@ -136,6 +136,29 @@ def test_uniform_class_weights_make_the_map_independent_of_the_classifier(models
     assert np.abs(maps["image", "trained"] - maps["image", "random"]).max() > 0.01
     with pytest.raises(ValueError, match="class_weights must be one of"):
         ParceRegional(class_weights="softmax")
+
+
+def test_fit_min_segment_pixels_keeps_small_segments_out_of_the_statistics(models, quick_dataset):
+    """The reference's rule: segment finely, fit (μ_c, σ_c) on the large segments only."""
+    train, holdout = quick_dataset["train"], quick_dataset["holdout"]
+    every = ParceRegional(min_segment_pixels=80).fit(models, train, holdout)
+    large = ParceRegional(min_segment_pixels=80, fit_min_segment_pixels=1000)
+    large.fit(models, train, holdout)
+    smallest = scaled_pixels(1000, holdout.images.shape[1:3])
+    losses, labels = [], []
+    with torch.no_grad():
+        frames = large.segment_losses(to_tensor(holdout.images))
+    for label, (segments, loss) in zip(holdout.labels, frames, strict=True):
+        kept = loss[torch.bincount(segments.ravel()) >= smallest].numpy()
+        losses.append(kept)
+        labels.append(np.full(len(kept), label))
+    mu, sigma = class_statistics(np.concatenate(losses), np.concatenate(labels), models.class_names)
+    np.testing.assert_allclose(large.mu_, mu)
+    np.testing.assert_allclose(large.sigma_, sigma)
+    assert sum(len(k) for k in losses) < sum(len(loss) for _, loss in frames)
+    assert not np.allclose(every.mu_, large.mu_)
+    with pytest.raises(ValueError, match="fit_min_segment_pixels"):
+        ParceRegional(fit_min_segment_pixels=0)
 
 
 def test_colour_grouping_keeps_the_quality_of_one_pass_per_segment(models, quick_dataset):
