@@ -45,7 +45,8 @@ hydra:
       override_dirname:
         exclude_keys: [hydra.sweep.dir]
   sweep:
-    # One folder per combination, named by its overrides, so rerunning a killed sweep with the
-    # same hydra.sweep.dir finds and skips the jobs that completed.
+    # One folder per combination, named by its overrides (over 200 bytes: cut, ended by a hash
+    # of the whole list), so rerunning a killed sweep with the same hydra.sweep.dir finds and
+    # skips the jobs that completed.
     dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
-    subdir: ${hydra.job.override_dirname}
+    subdir: ${parce_job_dir:${hydra.job.override_dirname}}

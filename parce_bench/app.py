@@ -9,13 +9,14 @@ before any sweep job starts — with the known names and the closest match.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import logging
 import sys
 from importlib import resources
 
 import hydra
 from hydra.core.config_store import ConfigStore
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from parce_bench.registry import REGISTRIES, unknown_name_message
 
@@ -23,6 +24,24 @@ log = logging.getLogger("parce_bench")
 
 #: Config groups whose options are YAML presets in conf/<group>/ rather than plugins.
 PRESET_GROUPS = ("scenario", "profile")
+#: Longest sweep job folder name in bytes (file systems allow 255).
+MAX_JOB_DIR_BYTES = 200
+
+
+def job_dir_name(overrides: str) -> str:
+    """A sweep job's folder: its overrides (``a=1,b=2``), cut to ``MAX_JOB_DIR_BYTES`` and
+    ended by a hash of the whole list when longer, so a rerun finds the same folder."""
+    raw = overrides.encode()
+    if len(raw) <= MAX_JOB_DIR_BYTES:
+        return overrides
+    digest = hashlib.sha1(raw).hexdigest()[:12]
+    head = raw[: MAX_JOB_DIR_BYTES - len(digest) - 1].decode(errors="ignore")
+    return f"{head}-{digest}"
+
+
+# conf/config.yaml names each sweep job's folder through this resolver; registered on import,
+# so every launcher process (joblib workers included) has it.
+OmegaConf.register_new_resolver("parce_job_dir", job_dir_name, replace=True)
 
 
 def preset_names(group: str) -> list[str]:

@@ -4,7 +4,7 @@ import pytest
 from hydra import compose, initialize_config_module
 from omegaconf import OmegaConf
 
-from parce_bench.app import check_overrides, register_configs
+from parce_bench.app import MAX_JOB_DIR_BYTES, check_overrides, job_dir_name, register_configs
 from parce_bench.config import ConfigError, ProfileConfig, to_dataclass
 from parce_bench.registry import REGISTRIES
 from parce_bench.testing import run_cli
@@ -97,6 +97,33 @@ def test_joblib_sweep_runs_every_job(tmp_path):
         "estimator.value=0.5,estimator=none,task=list",
         "estimator.value=1.0,estimator=none,task=list",
     ]
+
+
+def test_a_sweep_job_with_many_overrides_gets_a_short_stable_folder(tmp_path):
+    """Hydra names a job's folder by its overrides (as Hydra prints them: True, not true);
+    past 255 bytes the file system refuses the name."""
+    overrides = [f"planner.{key}" for key in LONG_PLANNER_OVERRIDES]
+    result = run_cli("-m", "task=list", *overrides, "hydra.sweep.dir=sweep", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    (job,) = [p.name for p in (tmp_path / "sweep").iterdir() if p.is_dir()]
+    full = ",".join(sorted([*overrides, "task=list"]))
+    assert len(full) > 255 and len(job.encode()) <= MAX_JOB_DIR_BYTES
+    assert job == job_dir_name(full) and job.startswith("planner.")
+    assert job_dir_name("estimator=knn,task=list") == "estimator=knn,task=list"
+
+
+LONG_PLANNER_OVERRIDES = (
+    "horizon_mirror=True",
+    "lookahead=1.5",
+    "stall_recovery=True",
+    "silent_map_response=True",
+    "detour_weight=2.0",
+    "memory_range=7.0",
+    "memory_replans=10",
+    "smooth_fraction=0.1",
+    "front_distance=2.0",
+    "overall_threshold=0.7",
+)
 
 
 def test_cluster_launcher_presets_compose(tmp_path):
