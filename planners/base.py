@@ -99,6 +99,10 @@ class SamplingPlannerParams:
             (it pushes against something the map missed; :mod:`.stall`), back away with the
             safe manoeuvre and remember the ground ahead of the bumper as blocked; False =
             the paper, which keeps pushing until the time limit.
+        silent_map_response: for the "both" planners: when the overall competency is low but
+            no pixel of the regional map is — the map cannot say where the unfamiliar thing
+            is — perform the safe manoeuvre, as ``turning_overall`` would, instead of trusting
+            the map; False = the paper, which then drives as if the view were familiar.
     """
 
     n_paths: int = 128
@@ -130,6 +134,7 @@ class SamplingPlannerParams:
     horizon_mirror: bool = False
     lookahead: float = 0.0
     stall_recovery: bool = False
+    silent_map_response: bool = False
 
     def __post_init__(self) -> None:
         checks = {
@@ -342,6 +347,15 @@ class SamplingPlanner(Planner):
 
     def overall_is_low(self, observation: dict[str, Any], info: dict[str, Any]) -> bool:
         return self.overall_competency(observation, info) < self.overall_threshold_
+
+    def map_is_silent(self, competency_map: np.ndarray, info: dict[str, Any]) -> bool:
+        """Whether ``silent_map_response`` applies: no pixel of the map is low."""
+        silent = self.params.silent_map_response and bool(
+            competency_map.min() >= self.regional_threshold_
+        )
+        if silent:
+            info["silent_map"] = True
+        return silent
 
     def footprint_competency(
         self, competency_map: np.ndarray, state: np.ndarray, paths: np.ndarray

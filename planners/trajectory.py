@@ -41,5 +41,6 @@ class TrajectoryBoth(TrajectoryRegional):
 
     def allowed_paths(self, observation, state, paths, in_view, info) -> np.ndarray | None:
         if self.overall_is_low(observation, info):
-            return super().allowed_paths(observation, state, paths, in_view, info)
+            allowed = super().allowed_paths(observation, state, paths, in_view, info)
+            return None if self.map_is_silent(info["map"], info) else allowed
         return SamplingPlanner.allowed_paths(self, observation, state, paths, in_view, info)

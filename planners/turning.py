@@ -63,6 +63,8 @@ class TurningBoth(TurningRegional):
     uses_overall: ClassVar[bool] = True
 
     def allowed_paths(self, observation, state, paths, in_view, info) -> np.ndarray | None:
-        if self.overall_is_low(observation, info) and self.front_is_low(observation, info):
+        if self.overall_is_low(observation, info) and (
+            self.front_is_low(observation, info) or self.map_is_silent(info["map"], info)
+        ):
             return None
         return SamplingPlanner.allowed_paths(self, observation, state, paths, in_view, info)

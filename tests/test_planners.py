@@ -201,6 +201,26 @@ def test_every_planner_drives_toward_the_goal_when_competent(name):
     assert plan.info["kept"].sum() >= 1 and plan.info["in_view"][plan.info["chosen"]]
 
 
+@pytest.mark.parametrize("name", ["turning_both", "trajectory_both"])
+def test_both_planners_back_off_when_the_map_cannot_place_a_low_overall(name):
+    """One unfamiliar pixel: overall competency is low, the smoothed map nowhere is. The
+    paper's rule drives on; ``silent_map_response`` performs the safe manoeuvre."""
+    for silent in (False, True):
+        planner, camera = _oracle_planner(name, silent_map_response=silent)
+        observation = _observation(camera, False)
+        observation["unfamiliar_mask"][3, 5] = True
+        plan = planner.plan(observation, np.zeros(5), np.array([8.0, 0.0]))
+        assert plan.info["overall"] < 0.8 <= plan.info["map"].min()
+        assert plan.safe_response == silent
+        assert plan.info.get("silent_map", False) == silent
+    # a map that does place it leaves the decision to the map, as before
+    planner, camera = _oracle_planner(name, silent_map_response=True, n_paths=256)
+    observation = _observation(camera, False)
+    observation["unfamiliar_mask"][22:32, 26:38] = True  # 2.5 – 3.5 m ahead
+    plan = planner.plan(observation, np.zeros(5), np.array([8.0, 0.0]))
+    assert "silent_map" not in plan.info
+
+
 def test_trajectory_planner_avoids_a_low_block_ahead():
     planner, camera = _oracle_planner("trajectory_regional", n_paths=256)
     observation = _observation(camera, False)
