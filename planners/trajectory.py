@@ -6,6 +6,8 @@ cheapest survivor is taken. When none survives the rover performs the safe manoe
 
 * ``trajectory_regional``: always filters by the map.
 * ``trajectory_both``: filters only when the overall competency is low (otherwise baseline).
+  With ``silent_map_response``, a low overall competency that the map cannot place (no
+  low pixel) gives the safe manoeuvre.
 
 Both also drop paths over ground that a map of the last ``memory_replans`` replans showed as
 unfamiliar (:mod:`.memory`), so an obstacle that left the view is not driven back into.

@@ -6,6 +6,8 @@
   through the camera (the reference's "trapezoid" had height 0, and forcing the pixels outside
   it to 1.0 made its "no safe region" branch unreachable).
 * ``turning_both``: checks the front region only when the overall competency is low.
+  With ``silent_map_response`` it also backs off when the overall competency is low and no
+  pixel of the map is.
 """
 
 from __future__ import annotations
