@@ -92,6 +92,12 @@ class SamplingPlannerParams:
         horizon_mirror: cap each ground pixel of the regional map by its mirror image above
             the horizon (:func:`.projection.mirror_above_horizon`), so the part of an
             upright obstacle against the sky counts; False = the paper's map.
+        mirror_min_distance: the mirror marks only ground at least this far (m) from the
+            camera. A mirrored pixel stands for an object twice the camera's height tall; a
+            taller one (the habitat) fills more of the view the nearer the rover gets, and
+            its mirror marks ground in front of it — up close, the ground the rover must
+            cross. Nearer obstacles stay marked by what the memory kept from farther away.
+            0 = mirror every ground pixel.
         lookahead: metres of straight continuation past each path's end that the footprint
             and memory checks also cover (:func:`.projection.continue_straight`), so a slow
             path that stops just short of an obstacle does not count as safe; 0 = the paper.
@@ -132,6 +138,7 @@ class SamplingPlannerParams:
     detour_weight: float = 3.0
     levelled_projection: bool = True
     horizon_mirror: bool = False
+    mirror_min_distance: float = 0.0
     lookahead: float = 0.0
     stall_recovery: bool = False
     silent_map_response: bool = False
@@ -153,6 +160,7 @@ class SamplingPlannerParams:
             "memory_range": self.memory_range > 0,
             "detour_weight": self.detour_weight >= 0,
             "lookahead": self.lookahead >= 0,
+            "mirror_min_distance": self.mirror_min_distance >= 0,
         }
         bad = [name for name, ok in checks.items() if not ok]
         if bad:
@@ -223,7 +231,11 @@ class SamplingPlanner(Planner):
         self.ground_ = ground  # (H, W, 2) flat-ground point of each pixel, rover frame
         near = np.hypot(*np.moveaxis(ground, -1, 0)) <= self.params.memory_range
         self.rememberable_ = sees_ground & near
-        self.mirror_ = horizon_mirror_rows(camera) if self.params.horizon_mirror else None
+        self.mirror_ = (
+            horizon_mirror_rows(camera, self.params.mirror_min_distance)
+            if self.params.horizon_mirror
+            else None
+        )
 
     def frame_camera(self, observation: dict[str, Any]) -> CameraModel:
         """The camera the observation's frame was taken with, in the rover's level frame."""

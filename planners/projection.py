@@ -119,12 +119,15 @@ def ground_under_pixels(camera: CameraModel) -> tuple[np.ndarray, np.ndarray]:
     return ground, down
 
 
-def horizon_mirror_rows(camera: CameraModel) -> tuple[np.ndarray, np.ndarray]:
+def horizon_mirror_rows(
+    camera: CameraModel, min_distance: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
     """For each pixel below the horizon, the row (same column) that looks as far above it.
 
-    Returns ``(rows, valid)``, both ``(H, W)``: ``valid`` where the pixel sees the ground and
-    its mirror row lies inside the image. Seen from a camera ``h`` above flat ground, the
-    mirror of the ground point at distance ``d`` is the point ``2h`` high at that distance.
+    Returns ``(rows, valid)``, both ``(H, W)``: ``valid`` where the pixel sees the ground at
+    least ``min_distance`` metres (horizontally) from the camera and its mirror row lies
+    inside the image. Seen from a camera ``h`` above flat ground, the mirror of the ground
+    point at distance ``d`` is the point ``2h`` high at that distance.
     """
     rays = camera.pixel_rays()
     slope = rays[..., 2] / np.hypot(rays[..., 0], rays[..., 1])  # tan(elevation), falls downward
@@ -134,6 +137,8 @@ def horizon_mirror_rows(camera: CameraModel) -> tuple[np.ndarray, np.ndarray]:
         column = slope[:, col]
         mirror[:, col] = np.interp(-column, column[::-1], rows_f[::-1], left=np.nan, right=np.nan)
     valid = (slope < 0) & np.isfinite(mirror)
+    if min_distance > 0:  # ground at distance d is seen at slope −h / d
+        valid &= slope >= -camera.mount[2] / min_distance
     return np.where(valid, np.rint(mirror), 0).astype(np.int64), valid
 
 

@@ -254,6 +254,23 @@ def test_horizon_mirror_copies_what_is_above_the_horizon_onto_the_ground_below()
     np.testing.assert_array_equal(mirrored[:horizon], competency[:horizon])
 
 
+def test_mirror_min_distance_leaves_the_near_ground_unmirrored():
+    camera = CameraModel(width=64, height=48)
+    _, every = horizon_mirror_rows(camera)
+    rows, far = horizon_mirror_rows(camera, min_distance=6.0)
+    ground, sees_ground = ground_under_pixels(camera)
+    distance = np.hypot(ground[..., 0] - camera.mount[0], ground[..., 1] - camera.mount[1])
+    assert far.any() and not (far & ~every).any()
+    assert (distance[far] >= 6.0 - 1e-6).all()
+    assert not (every & (distance >= 6.0 + 1e-6) & ~far).any()  # nothing farther is lost
+    competency = np.where(sees_ground, 1.0, 0.1)  # everything above the horizon low
+    mirrored = mirror_above_horizon(competency, rows, far)
+    assert (every & ~far).any() and (mirrored[far] == 0.1).all()
+    assert (mirrored[every & ~far] == 1.0).all()
+    with pytest.raises(ValueError, match="mirror_min_distance"):
+        planners.create("trajectory_both", mirror_min_distance=-1.0)
+
+
 @pytest.mark.parametrize("mirror", [False, True])
 def test_trajectory_planner_with_horizon_mirror_avoids_what_rises_above_the_horizon(mirror):
     """The paper's footprint check reads ground pixels only, so an obstacle whose map is low
