@@ -35,6 +35,12 @@ class ProfileConfig:
             ellipses instead of segment groups (see :func:`parce_bench.training.train_inpainter`).
         batch_size: training batch size.
         patience: early-stopping patience in epochs (on the holdout loss).
+        training_threads: torch threads while the networks train, whatever the run's
+            ``torch_threads``. Part of the models' cache key: torch splits its float sums
+            by thread, so the same seed trained on another thread count gives other
+            weights (measured: 1 vs 2 threads differ after one epoch, and the default
+            classifier stopped at 15 instead of 19 epochs), and a cached model must not
+            depend on whether a run or a one-thread sweep job happened to build it.
         trials: navigation trials per scenario.
         eval_images: cap on test/OOD images used by evaluation (None = all).
     """
@@ -50,6 +56,7 @@ class ProfileConfig:
     inpainter_free_holes: float = 0.5
     batch_size: int = 64
     patience: int = 4
+    training_threads: int = 2
     trials: int = 10
     eval_images: int | None = None
 
@@ -65,6 +72,7 @@ class ProfileConfig:
             "epochs",
             "autoencoder_epochs",
             "batch_size",
+            "training_threads",
             "trials",
         ):
             if getattr(self, key) < 1:

@@ -13,6 +13,7 @@ import json
 import logging
 import time
 from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -325,6 +326,17 @@ def data_fingerprint(*splits: ImageSet) -> str:
     return digest.hexdigest()[:16]
 
 
+@contextmanager
+def torch_threads(threads: int) -> Iterator[None]:
+    """Run the block with ``threads`` torch threads, then restore the previous count."""
+    previous = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(previous)
+
+
 def models_config(profile: ProfileConfig, seed: int, splits: dict[str, ImageSet]) -> dict:
     """Exactly what determines the trained models (their cache key)."""
     return {
@@ -336,6 +348,7 @@ def models_config(profile: ProfileConfig, seed: int, splits: dict[str, ImageSet]
         "inpainter_free_holes": profile.inpainter_free_holes,
         "batch_size": profile.batch_size,
         "patience": profile.patience,
+        "training_threads": profile.training_threads,
         "segmenter": asdict(SegmenterParams()),
         "class_names": list(splits["train"].class_names),
         "data": data_fingerprint(splits["train"], splits["holdout"]),
@@ -366,7 +379,6 @@ def load_models(
     def build(folder: Path) -> None:
         base = TrainConfig.from_profile(profile, seed)
         autoencode = TrainConfig.from_profile(profile, seed, epochs=profile.autoencoder_epochs)
-        inpaint = TrainConfig.from_profile(profile, seed, epochs=profile.inpainter_epochs)
         report: dict[str, dict[str, float]] = {}
         nets: dict[str, nn.Module] = {}
         steps: list[tuple[str, Callable[[], nn.Module]]] = [
@@ -379,7 +391,7 @@ def load_models(
                         nets["autoencoder"],
                         train,
                         holdout,
-                        inpaint,
+                        TrainConfig.from_profile(profile, seed, epochs=profile.inpainter_epochs),
                         SegmenterParams(),
                         profile.inpainter_free_holes,
                     )
@@ -390,7 +402,8 @@ def load_models(
         ]
         for name, train_net in steps:
             start = time.perf_counter()
-            nets[name] = train_net()
+            with torch_threads(profile.training_threads):
+                nets[name] = train_net()
             report[name] = {
                 "seconds": round(time.perf_counter() - start, 1),
                 "epochs": len(nets[name].history_),

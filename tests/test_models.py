@@ -1,5 +1,6 @@
 """Perception networks and their training: shapes, accuracy, the inpainter, caching."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -7,7 +8,7 @@ import pytest
 import torch
 
 from parce_bench.cache import ArtifactCache
-from parce_bench.config import ConfigError, ProfileConfig
+from parce_bench.config import ConfigError, ProfileConfig, load_profile
 from parce_bench.data import ImageSet
 from parce_bench.images import to_tensor
 from parce_bench.models import Autoencoder, Classifier
@@ -166,6 +167,32 @@ def test_same_seed_same_weights(quick_dataset):
     a = train_classifier(small, quick_dataset["holdout"], config)
     b = train_classifier(small, quick_dataset["holdout"], config)
     assert all(torch.equal(p, q) for p, q in zip(a.parameters(), b.parameters(), strict=True))
+
+
+def test_trained_models_do_not_depend_on_the_runs_thread_count(tmp_path, quick_dataset):
+    # a sweep job runs torch on one thread, a plain run on two; the cached models they build
+    # under one key must be the same, so training pins profile.training_threads
+    profile = dataclasses.replace(
+        load_profile("quick"), epochs=1, autoencoder_epochs=1, inpainter_epochs=0
+    )
+    splits = {"train": quick_dataset["train"], "holdout": quick_dataset["holdout"]}
+    before = torch.get_num_threads()
+    built = []
+    try:
+        for run_threads in (1, 2):
+            torch.set_num_threads(run_threads)
+            cache = ArtifactCache(tmp_path / f"run_{run_threads}_threads")
+            built.append(load_models(profile, seed=0, splits=splits, cache=cache))
+            assert torch.get_num_threads() == run_threads  # the run's count is restored
+    finally:
+        torch.set_num_threads(before)
+    for net in ("classifier", "autoencoder"):
+        a, b = (getattr(models, net).state_dict() for models in built)
+        assert all(torch.equal(a[name], b[name]) for name in a), f"{net} weights differ"
+    other = dataclasses.replace(profile, training_threads=profile.training_threads + 1)
+    assert models_config(other, 0, splits) != models_config(profile, 0, splits)
+    with pytest.raises(ConfigError, match="training_threads"):
+        dataclasses.replace(profile, training_threads=0)
 
 
 def test_train_config_is_checked():

@@ -9,5 +9,6 @@ autoencoder_epochs: 16
 inpainter_epochs: 10
 batch_size: 64
 patience: 4
+training_threads: 2
 trials: 10
 eval_images: null

@@ -9,5 +9,6 @@ autoencoder_epochs: 50
 inpainter_epochs: 20
 batch_size: 128
 patience: 5
+training_threads: 2
 trials: 10
 eval_images: null

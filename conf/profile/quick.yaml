@@ -9,5 +9,6 @@ autoencoder_epochs: 4
 inpainter_epochs: 2
 batch_size: 32
 patience: 2
+training_threads: 1  # tests run one pytest worker per core
 trials: 1
 eval_images: 96
