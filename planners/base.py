@@ -97,7 +97,8 @@ class SamplingPlannerParams:
             taller one (the habitat) fills more of the view the nearer the rover gets, and
             its mirror marks ground in front of it — up close, the ground the rover must
             cross. Nearer obstacles stay marked by what the memory kept from farther away.
-            0 = mirror every ground pixel.
+            0 = mirror every ground pixel (measured at 4 m: no habitat1 trial freed, more
+            astronaut contacts; README, *The map's operating point*).
         lookahead: metres of straight continuation past each path's end that the footprint
             and memory checks also cover (:func:`.projection.continue_straight`), so a slow
             path that stops just short of an obstacle does not count as safe; 0 = the paper.
