@@ -99,6 +99,14 @@ class SamplingPlannerParams:
             cross. Nearer obstacles stay marked by what the memory kept from farther away.
             0 = mirror every ground pixel (measured at 4 m: no habitat1 trial freed, more
             astronaut contacts; README, *The map's operating point*).
+        mirror_needs_top: mirror only the columns whose top rows (half the smoothing window)
+            are familiar — where the object's top is in view and the ``2h`` assumption can
+            hold; a column whose low region runs out of the top of the image (the habitat from
+            up to 8.5 m) keeps the map as it is. False = mirror every column.
+        remember_mirror: the memory also keeps ground that only the mirror marks; False =
+            it keeps what the map itself shows low. A mirrored mark in front of a tall object
+            moves with the rover (it stays a third of the way to the object), so remembered
+            ones pile up in front of it.
         lookahead: metres of straight continuation past each path's end that the footprint
             and memory checks also cover (:func:`.projection.continue_straight`), so a slow
             path that stops just short of an obstacle does not count as safe; 0 = the paper.
@@ -110,6 +118,16 @@ class SamplingPlannerParams:
             no pixel of the regional map is — the map cannot say where the unfamiliar thing
             is — perform the safe manoeuvre, as ``turning_overall`` would, instead of trusting
             the map; False = the paper, which then drives as if the view were familiar.
+        silent_overall_threshold: the silent-map response acts only below this overall
+            competency (a stricter gate than ``overall_threshold``, which still decides when
+            the map is consulted): an overall score that dips on plain terrain (PaRCE: 0.3–0.6
+            on some views) would otherwise make the rover back off from nothing. None = the
+            overall threshold.
+        silent_map_cooldown: replans after a silent-map response during which a silent map
+            does not trigger another (the map decides): an object the overall score sees but
+            the map cannot place usually stays in view after backing off, and backing off
+            again and again from the habitat 15–19 m away ate 6–10 s of habitat1's 90 s.
+            0 = respond every time.
     """
 
     n_paths: int = 128
@@ -140,9 +158,13 @@ class SamplingPlannerParams:
     levelled_projection: bool = True
     horizon_mirror: bool = False
     mirror_min_distance: float = 0.0
+    mirror_needs_top: bool = False
+    remember_mirror: bool = True
     lookahead: float = 0.0
     stall_recovery: bool = False
     silent_map_response: bool = False
+    silent_overall_threshold: float | None = None
+    silent_map_cooldown: int = 0
 
     def __post_init__(self) -> None:
         checks = {
@@ -162,6 +184,7 @@ class SamplingPlannerParams:
             "detour_weight": self.detour_weight >= 0,
             "lookahead": self.lookahead >= 0,
             "mirror_min_distance": self.mirror_min_distance >= 0,
+            "silent_map_cooldown": self.silent_map_cooldown >= 0,
         }
         bad = [name for name, ok in checks.items() if not ok]
         if bad:
@@ -251,6 +274,7 @@ class SamplingPlanner(Planner):
         self.last_turn_: float | None = None
         self.memory_.reset()
         self.stall_.reset()
+        self.silent_wait_ = 0  # replans until a silent map may trigger the response again
         return self
 
     # --- one planning step ---------------------------------------------------------------
@@ -273,6 +297,7 @@ class SamplingPlanner(Planner):
         in_view = in_field_of_view(self.view_camera_, to_rover_frame(paths[..., :2], state))
         info: dict[str, Any] = {"paths": paths, "in_view": in_view}
         self.memory_.tick()
+        self.silent_wait_ = max(0, self.silent_wait_ - 1)
         if p.stall_recovery and self.stall_.stalled(state, goal):
             info["stalled"] = True
             if self.remembers_low_ground:
@@ -280,7 +305,7 @@ class SamplingPlanner(Planner):
             return self._safe_response(state, goal, info)
         allowed = self.allowed_paths(observation, state, paths, in_view, info)
         if self.remembers_low_ground and "map" in info:
-            self.remember_low_ground(info["map"], state)
+            self.remember_low_ground(info.get("unmirrored_map", info["map"]), state)
         if allowed is not None and self.remembers_low_ground and len(self.memory_):
             radius = self.rover_width_ / 2 + p.clearance
             checked = continue_straight(paths, p.lookahead)[..., :2]
@@ -342,7 +367,12 @@ class SamplingPlanner(Planner):
         kernel = int(round(self.params.smooth_fraction * raw.shape[0])) | 1  # odd window
         smoothed = smooth_map(raw, kernel)
         if self.params.horizon_mirror:
-            smoothed = mirror_above_horizon(smoothed, *self.mirror_)
+            if not self.params.remember_mirror:
+                info["unmirrored_map"] = smoothed
+            top = self.regional_threshold_ if self.params.mirror_needs_top else None
+            smoothed = mirror_above_horizon(
+                smoothed, *self.mirror_, top_threshold=top, top_rows=kernel // 2 + 1
+            )
         info["map"] = smoothed
         return smoothed
 
@@ -362,12 +392,20 @@ class SamplingPlanner(Planner):
         return self.overall_competency(observation, info) < self.overall_threshold_
 
     def map_is_silent(self, competency_map: np.ndarray, info: dict[str, Any]) -> bool:
-        """Whether ``silent_map_response`` applies: no pixel of the map is low."""
-        silent = self.params.silent_map_response and bool(
-            competency_map.min() >= self.regional_threshold_
+        """Whether ``silent_map_response`` applies: no pixel of the map is low (and the overall
+        competency is below ``silent_overall_threshold``, when set)."""
+        gate = self.params.silent_overall_threshold
+        silent = (
+            self.params.silent_map_response
+            and bool(competency_map.min() >= self.regional_threshold_)
+            and (gate is None or info["overall"] < gate)
         )
+        if silent and self.silent_wait_ > 0:
+            info["silent_map_cooling"] = True
+            return False
         if silent:
             info["silent_map"] = True
+            self.silent_wait_ = self.params.silent_map_cooldown + 1
         return silent
 
     def footprint_competency(

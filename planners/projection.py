@@ -143,7 +143,11 @@ def horizon_mirror_rows(
 
 
 def mirror_above_horizon(
-    competency_map: np.ndarray, mirror_rows: np.ndarray, valid: np.ndarray
+    competency_map: np.ndarray,
+    mirror_rows: np.ndarray,
+    valid: np.ndarray,
+    top_threshold: float | None = None,
+    top_rows: int = 1,
 ) -> np.ndarray:
     """The map with each ground pixel capped by its mirror pixel above the horizon.
 
@@ -155,9 +159,20 @@ def mirror_above_horizon(
     above onto the ground below marks the ground under and behind an object up to ``2h`` tall
     (an astronaut: exactly its legs), and for a taller one also some ground in front of it
     (the habitat: from a third of its distance on). Conservative by construction.
+
+    With ``top_threshold``, a column with a pixel below it in its ``top_rows`` rows (for a
+    smoothed map, half its window: the window dilutes a region that runs out of the image) is
+    left as it is: there the
+    low region runs out of the image, the object's top is out of view and its height unknown,
+    and the ``2h`` assumption fails for exactly the objects that matter — a tall one near
+    the rover, whose mirror would mark the ground in front of it (an object up to ``2h`` tall
+    reaches the top only once nearer than the nearest mirrored ground, so for it nothing
+    that the mirror could mark is lost).
     """
     cols = np.broadcast_to(np.arange(competency_map.shape[1]), competency_map.shape)
     mirrored = competency_map[mirror_rows, cols]
+    if top_threshold is not None:
+        valid = valid & (competency_map[:top_rows].min(axis=0) >= top_threshold)
     return np.where(valid, np.minimum(competency_map, mirrored), competency_map)
 
 

@@ -213,6 +213,20 @@ def test_both_planners_back_off_when_the_map_cannot_place_a_low_overall(name):
         assert plan.info["overall"] < 0.8 <= plan.info["map"].min()
         assert plan.safe_response == silent
         assert plan.info.get("silent_map", False) == silent
+    # a stricter silent gate than the overall score (the oracle's is 0) lets it drive on
+    for gate, silent in ((0.0, False), (0.5, True)):
+        planner, camera = _oracle_planner(
+            name, silent_map_response=True, silent_overall_threshold=gate
+        )
+        plan = planner.plan(observation, np.zeros(5), np.array([8.0, 0.0]))
+        assert plan.safe_response == silent and plan.info.get("silent_map", False) == silent
+    # with a cooldown of one replan every second such frame is left to the map
+    planner, camera = _oracle_planner(name, silent_map_response=True, silent_map_cooldown=1)
+    plans = [planner.plan(observation, np.zeros(5), np.array([8.0, 0.0])) for _ in range(4)]
+    assert [plan.safe_response for plan in plans] == [True, False, True, False]
+    assert plans[1].info.get("silent_map_cooling") and "silent_map" not in plans[1].info
+    planner.reset(seed=0)  # a new trial starts without a cooldown
+    assert planner.plan(observation, np.zeros(5), np.array([8.0, 0.0])).safe_response
     # a map that does place it leaves the decision to the map, as before
     planner, camera = _oracle_planner(name, silent_map_response=True, n_paths=256)
     observation = _observation(camera, False)
@@ -271,6 +285,32 @@ def test_mirror_min_distance_leaves_the_near_ground_unmirrored():
         planners.create("trajectory_both", mirror_min_distance=-1.0)
 
 
+def test_mirror_needs_top_leaves_columns_whose_low_region_leaves_the_image():
+    camera = CameraModel(width=64, height=48)
+    rows, valid = horizon_mirror_rows(camera)
+    _, sees_ground = ground_under_pixels(camera)
+    horizon = int(np.argmax(sees_ground[:, 0]))
+    competency = np.ones((48, 64))
+    competency[horizon - 6 : horizon - 1, 10:14] = 0.1  # a top in view: mirrored
+    competency[: horizon - 1, 40:44] = 0.1  # runs out of the top: height unknown
+    competency[3 : horizon - 1, 50:54] = 0.1  # within the top rows: counts as running out
+    every = mirror_above_horizon(competency, rows, valid)
+    assert (every[horizon:, 40:44] < 0.5).sum() > 0 and (every[horizon:, 50:54] < 0.5).any()
+    topped = mirror_above_horizon(competency, rows, valid, top_threshold=0.8, top_rows=4)
+    np.testing.assert_array_equal(topped[:, 10:14], every[:, 10:14])
+    np.testing.assert_array_equal(topped[:, 40:], competency[:, 40:])
+    # wired through the planner: the smoothed map's top half-window decides
+    for needs_top in (False, True):
+        planner, camera = _oracle_planner(
+            "trajectory_both", horizon_mirror=True, mirror_needs_top=needs_top
+        )
+        observation = _observation(camera, False)
+        observation["unfamiliar_mask"][: horizon - 1, 26:38] = True
+        plan = planner.plan(observation, np.zeros(5), np.array([8.0, 0.0]))
+        ground_low = (plan.info["map"][horizon + 2 :, 28:36] < 0.8).any()
+        assert ground_low != needs_top
+
+
 @pytest.mark.parametrize("mirror", [False, True])
 def test_trajectory_planner_with_horizon_mirror_avoids_what_rises_above_the_horizon(mirror):
     """The paper's footprint check reads ground pixels only, so an obstacle whose map is low
@@ -323,6 +363,8 @@ def test_planner_parameters_are_checked_and_setup_is_required():
         planners.create("baseline", n_paths=0)
     with pytest.raises(ValueError, match="lookahead"):
         planners.create("trajectory_both", lookahead=-1.0)
+    with pytest.raises(ValueError, match="silent_map_cooldown"):
+        planners.create("trajectory_both", silent_map_cooldown=-1)
     with pytest.raises(TypeError, match="no parameter"):
         planners.create("baseline", n_path=3)
     with pytest.raises(Exception, match="setup"):
