@@ -311,6 +311,23 @@ def test_mirror_needs_top_leaves_columns_whose_low_region_leaves_the_image():
         assert ground_low != needs_top
 
 
+def test_remember_mirror_false_keeps_mirrored_marks_out_of_the_memory():
+    camera = CameraModel(width=64, height=48)
+    _, sees_ground = ground_under_pixels(camera)
+    horizon = int(np.argmax(sees_ground[:, 0]))
+    remembered = {}
+    for remember in (True, False):
+        planner, _ = _oracle_planner(
+            "trajectory_both", horizon_mirror=True, remember_mirror=remember
+        )
+        observation = _observation(camera, False)
+        observation["unfamiliar_mask"][horizon - 12 : horizon - 1, 26:38] = True  # sky only
+        plan = planner.plan(observation, np.zeros(5), np.array([8.0, 0.0]))
+        assert (plan.info["map"][horizon:] < 0.8).any()  # the current frame reads the mirror
+        remembered[remember] = len(planner.memory_)
+    assert remembered[True] > 0 and remembered[False] == 0
+
+
 @pytest.mark.parametrize("mirror", [False, True])
 def test_trajectory_planner_with_horizon_mirror_avoids_what_rises_above_the_horizon(mirror):
     """The paper's footprint check reads ground pixels only, so an obstacle whose map is low
