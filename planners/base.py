@@ -102,7 +102,8 @@ class SamplingPlannerParams:
         mirror_needs_top: mirror only the columns whose top rows (half the smoothing window)
             are familiar — where the object's top is in view and the ``2h`` assumption can
             hold; a column whose low region runs out of the top of the image (the habitat from
-            up to 8.5 m) keeps the map as it is. False = mirror every column.
+            up to 8.5 m) keeps the map as it is. False = mirror every column. Like
+            ``mirror_min_distance`` and ``remember_mirror``, only used with ``horizon_mirror``.
         remember_mirror: the memory also keeps ground that only the mirror marks; False =
             it keeps what the map itself shows low. A mirrored mark in front of a tall object
             moves with the rover (it stays a third of the way to the object), so remembered
@@ -122,7 +123,8 @@ class SamplingPlannerParams:
             competency (a stricter gate than ``overall_threshold``, which still decides when
             the map is consulted): an overall score that dips on plain terrain (PaRCE: 0.3–0.6
             on some views) would otherwise make the rover back off from nothing. None = the
-            overall threshold.
+            overall threshold. This and ``silent_map_cooldown`` are only used with
+            ``silent_map_response``.
         silent_map_cooldown: replans after a silent-map response during which a silent map
             does not trigger another (the map decides): an object the overall score sees but
             the map cannot place usually stays in view after backing off, and backing off

@@ -162,12 +162,11 @@ def mirror_above_horizon(
 
     With ``top_threshold``, a column with a pixel below it in its ``top_rows`` rows (for a
     smoothed map, half its window: the window dilutes a region that runs out of the image) is
-    left as it is: there the
-    low region runs out of the image, the object's top is out of view and its height unknown,
-    and the ``2h`` assumption fails for exactly the objects that matter — a tall one near
-    the rover, whose mirror would mark the ground in front of it (an object up to ``2h`` tall
-    reaches the top only once nearer than the nearest mirrored ground, so for it nothing
-    that the mirror could mark is lost).
+    left as it is: there the low region runs out of the image, the object's top is out of
+    view and its height unknown, and the ``2h`` assumption fails for exactly the objects that
+    matter — a tall one near the rover, whose mirror would mark the ground in front of it (an
+    object up to ``2h`` tall reaches the top only once nearer than the nearest mirrored
+    ground, so for it nothing that the mirror could mark is lost).
     """
     cols = np.broadcast_to(np.arange(competency_map.shape[1]), competency_map.shape)
     mirrored = competency_map[mirror_rows, cols]
