@@ -20,13 +20,15 @@ trials: null
 # reference machine has 2 cores), 1 per job in a -m sweep (one job per core).
 torch_threads: null
 # task=navigate (parce_bench.navigation.NavigationConfig): oracle = competency from the
-# simulator's exact unfamiliar-pixel mask; threshold_share calibrates non-probabilistic scores.
+# simulator's exact unfamiliar-pixel mask; threshold_share calibrates non-probabilistic scores;
+# first_trial shifts the trials' seeds (seed + first_trial onwards) for a held-out check.
 navigation:
   oracle: false
   threshold_share: 0.95
   fit_dynamics: true
   fit_steps: 1500
   resume: true
+  first_trial: 0
   gif: true
   gif_frames: 40
   plots: true

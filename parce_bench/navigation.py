@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from parce_bench.config import ConfigError
 from parce_bench.interfaces import Plan
 from parce_bench.planners.base import SamplingPlanner
 from parce_bench.planners.dynamics_fit import (
@@ -49,6 +50,9 @@ class NavigationConfig:
         fit_dynamics: fit α, β from simulator driving data (cached) instead of the paper's.
         fit_steps: transitions of driving data for the fit.
         resume: skip trials already in ``trials.jsonl``.
+        first_trial: index of the first trial: the trials of a run use seeds ``seed +
+            first_trial`` onwards, so settings chosen on seeds 0–9 can be checked on trials
+            no choice has seen (``navigation.first_trial=10``).
         gif: write an animated GIF of the first trial.
         gif_frames: most replans shown in the GIF.
         plots: write the top-down trajectory plot.
@@ -59,9 +63,14 @@ class NavigationConfig:
     fit_dynamics: bool = True
     fit_steps: int = 1500
     resume: bool = True
+    first_trial: int = 0
     gif: bool = True
     gif_frames: int = 40
     plots: bool = True
+
+    def __post_init__(self) -> None:
+        if self.first_trial < 0:
+            raise ConfigError(f"navigation.first_trial must be ≥ 0, got {self.first_trial}.")
 
 
 @dataclass

@@ -158,11 +158,20 @@ def test_task_navigate_writes_results_tables_plots_and_resumes(tmp_path):
         == 2
     )
 
+    # trials 1 and 2: seed 1 is already there, only seed 2 runs
+    shifted = _navigate(run, *args, "trials=2", "navigation.first_trial=1", "navigation.gif=false")
+    assert shifted.returncode == 0, shifted.stderr[-2000:]
+    trials = [json.loads(line) for line in (run / "trials.jsonl").read_text().splitlines()]
+    assert [t["seed"] for t in trials] == [0, 1, 2]
+
 
 def test_bad_navigation_option_is_a_clear_error(tmp_path):
     result = _navigate(tmp_path / "bad", "+navigation.speedup=2", "scenario=astro1")
     assert result.returncode == 2
     assert "speedup" in result.stderr and "Traceback" not in result.stderr
+    negative = _navigate(tmp_path / "bad", "navigation.first_trial=-1", "scenario=astro1")
+    assert negative.returncode == 2
+    assert "first_trial must be ≥ 0" in negative.stderr and "Traceback" not in negative.stderr
 
 
 def test_non_probabilistic_scores_get_thresholds_calibrated_on_holdout_id(models, quick_dataset):

@@ -183,7 +183,7 @@ def run(cfg: DictConfig, ctx: Any) -> dict[str, Any]:
         sim = env.unwrapped
         attach(planner, sim, parts, used, nav.oracle, dynamics_fit)
         for trial in range(trials):
-            seed = int(cfg.seed) + trial
+            seed = int(cfg.seed) + nav.first_trial + trial
             if (scenario.name, seed) in done:
                 progress.update()
                 continue
