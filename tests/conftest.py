@@ -1,6 +1,8 @@
 """Shared fixtures: small real data and models, built once per test session."""
 
+import atexit
 import os
+import shutil
 import tempfile
 
 import numpy as np
@@ -8,9 +10,12 @@ import pytest
 
 # Tests build their own artifacts (datasets, models) in a fresh cache, so they exercise the
 # real build paths; set PARCE_BENCH_TEST_CACHE to a folder to reuse one while developing.
-os.environ["PARCE_BENCH_CACHE"] = os.environ.get("PARCE_BENCH_TEST_CACHE") or tempfile.mkdtemp(
-    prefix="parce_bench_test_cache_"
-)
+# A fresh cache is removed when the (worker) process ends: each run would leave ~30 MB behind.
+if os.environ.get("PARCE_BENCH_TEST_CACHE"):
+    os.environ["PARCE_BENCH_CACHE"] = os.environ["PARCE_BENCH_TEST_CACHE"]
+else:
+    os.environ["PARCE_BENCH_CACHE"] = tempfile.mkdtemp(prefix="parce_bench_test_cache_")
+    atexit.register(shutil.rmtree, os.environ["PARCE_BENCH_CACHE"], ignore_errors=True)
 
 
 @pytest.fixture(scope="session")
