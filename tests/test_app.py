@@ -51,6 +51,34 @@ def test_plugin_nodes_come_from_parameter_dataclasses():
             compose("config", overrides=["estimator.nokey=1"])
 
 
+def test_planner_preset_equals_its_options_on_the_command_line():
+    """conf/planner/trajectory_both_tuned.yaml: the registered planner plus option values."""
+    register_configs()
+    options = [
+        "planner=trajectory_both",
+        "planner.horizon_mirror=true",
+        "planner.mirror_needs_top=true",
+        "planner.lookahead=1.5",
+        "planner.stall_recovery=true",
+        "planner.silent_map_response=true",
+        "planner.overall_threshold=0.65",
+    ]
+    with initialize_config_module(config_module="parce_bench.conf", version_base="1.3"):
+        preset = compose("config", overrides=["planner=trajectory_both_tuned"]).planner
+        explicit = compose("config", overrides=options).planner
+        plain = compose("config", overrides=["planner=trajectory_both"]).planner
+        overridden = compose(
+            "config", overrides=["planner=trajectory_both_tuned", "planner.lookahead=2"]
+        ).planner
+    assert preset == explicit and preset != plain
+    assert preset.name == "trajectory_both"
+    assert overridden.lookahead == 2.0  # the command line still wins
+    assert check_overrides(["planner=trajectory_both_tuned"]) is None
+    assert "Did you mean 'trajectory_both_tuned'" in check_overrides(
+        ["planner=trajectory_both_tuner"]
+    )
+
+
 def test_an_out_of_range_plugin_value_is_a_config_error_naming_it():
     register_configs()
     with initialize_config_module(config_module="parce_bench.conf", version_base="1.3"):
