@@ -21,10 +21,14 @@ trials: null
 torch_threads: null
 # task=navigate (parce_bench.navigation.NavigationConfig): oracle = competency from the
 # simulator's exact unfamiliar-pixel mask; threshold_share calibrates non-probabilistic scores;
-# first_trial shifts the trials' seeds (seed + first_trial onwards) for a held-out check.
+# overall_share / regional_share calibrate that score even when it is probabilistic (an
+# operating point as a false-alarm rate, to carry between trainings); first_trial shifts the
+# trials' seeds (seed + first_trial onwards) for a held-out check.
 navigation:
   oracle: false
   threshold_share: 0.95
+  overall_share: null
+  regional_share: null
   fit_dynamics: true
   fit_steps: 1500
   resume: true

@@ -47,6 +47,12 @@ class NavigationConfig:
             estimator and mapper (the upper bound of any mapper).
         threshold_share: for a non-probabilistic score the threshold is the score this share
             of holdout ID frames (pixels) exceed.
+        overall_share, regional_share: calibrate that score's threshold at this share of
+            holdout ID frames (smoothed pixels) even when it is probabilistic, so an operating
+            point moves between trainings as a false-alarm rate rather than as a value that
+            means something else on another model; None = ``threshold_share`` for a
+            non-probabilistic score, the paper's 0.8 for a probabilistic one. A threshold set
+            on the planner (``planner.overall_threshold``) still wins.
         fit_dynamics: fit α, β from simulator driving data (cached) instead of the paper's.
         fit_steps: transitions of driving data for the fit.
         resume: skip trials already in ``trials.jsonl``.
@@ -60,6 +66,8 @@ class NavigationConfig:
 
     oracle: bool = False
     threshold_share: float = 0.95
+    overall_share: float | None = None
+    regional_share: float | None = None
     fit_dynamics: bool = True
     fit_steps: int = 1500
     resume: bool = True
@@ -71,6 +79,10 @@ class NavigationConfig:
     def __post_init__(self) -> None:
         if self.first_trial < 0:
             raise ConfigError(f"navigation.first_trial must be ≥ 0, got {self.first_trial}.")
+        for name in ("threshold_share", "overall_share", "regional_share"):
+            share = getattr(self, name)
+            if share is not None and not 0.0 < share < 1.0:
+                raise ConfigError(f"navigation.{name} must lie in (0, 1), got {share}.")
 
 
 @dataclass

@@ -205,3 +205,33 @@ def test_non_probabilistic_scores_get_thresholds_calibrated_on_holdout_id(models
     assert thresholds(planner, parts, NavigationConfig())["overall"] == 0.8
     fixed = planners.create("trajectory_both", regional_threshold=0.3)
     assert thresholds(fixed, parts, NavigationConfig())["regional_source"] == "configured"
+
+
+def test_probabilistic_scores_calibrated_at_a_share_when_asked(models, quick_dataset):
+    from parce_bench.config import ConfigError
+    from parce_bench.navigation import NavigationConfig
+    from parce_bench.planners.competency import calibrate_threshold, smooth_map
+    from parce_bench.registry import estimators, mappers
+    from parce_bench.tasks.navigate import thresholds
+
+    fit = (models, quick_dataset["train"], quick_dataset["holdout"])
+    overall, regional = estimators.create("parce").fit(*fit), mappers.create("parce").fit(*fit)
+    assert overall.probabilistic and regional.probabilistic
+    holdout = quick_dataset["holdout"].images
+    parts = {"estimator": overall, "mapper": regional, "holdout": holdout}
+    planner = planners.create("trajectory_both")
+    assert thresholds(planner, parts, NavigationConfig())["overall"] == 0.8
+    used = thresholds(planner, parts, NavigationConfig(overall_share=0.9, regional_share=0.99))
+    scores = overall.score(holdout)
+    assert used["overall"] == pytest.approx(calibrate_threshold(scores, 0.9)) != 0.8
+    assert used["overall_source"] == "calibrated: 90% of holdout ID exceed"
+    kernel = int(round(planner.params.smooth_fraction * holdout.shape[1])) | 1
+    pixels = np.stack([smooth_map(m, kernel) for m in regional.map(holdout)])
+    assert used["regional"] == pytest.approx(calibrate_threshold(pixels, 0.99))
+    assert used["regional_source"] == "calibrated: 99% of holdout ID exceed"
+    only_map = thresholds(planner, parts, NavigationConfig(regional_share=0.99))
+    assert only_map["overall"] == 0.8 and only_map["overall_source"] == "probabilistic"
+    gated = planners.create("trajectory_both", overall_threshold=0.65)
+    assert thresholds(gated, parts, NavigationConfig(overall_share=0.9))["overall"] == 0.65
+    with pytest.raises(ConfigError, match="overall_share must lie in"):
+        NavigationConfig(overall_share=1.0)

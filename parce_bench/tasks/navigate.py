@@ -91,21 +91,28 @@ def thresholds(planner: Any, parts: dict[str, Any], nav: NavigationConfig) -> di
         ("overall", planner.params.overall_threshold, parts["estimator"], planner.uses_overall),
         ("regional", planner.params.regional_threshold, parts["mapper"], planner.uses_regional),
     ):
+        forced_share = nav.overall_share if kind == "overall" else nav.regional_share
         if configured is not None:
             out[kind], out[f"{kind}_source"] = float(configured), "configured"
-        elif nav.oracle or not used or plugin is None or plugin.probabilistic:
+        elif (
+            nav.oracle
+            or not used
+            or plugin is None
+            or (plugin.probabilistic and forced_share is None)
+        ):
             source = "oracle" if nav.oracle else "probabilistic" if used else "unused"
             out[kind], out[f"{kind}_source"] = PROBABILISTIC_THRESHOLD, source
         else:
+            share = nav.threshold_share if forced_share is None else forced_share
             holdout = parts["holdout"]
             if kind == "overall":
                 scores = plugin.score(holdout)
             else:
                 kernel = int(round(planner.params.smooth_fraction * holdout.shape[1])) | 1
                 scores = np.stack([smooth_map(m, kernel) for m in plugin.map(holdout)])
-            out[kind] = calibrate_threshold(scores, nav.threshold_share)
-            share = f"{100 * nav.threshold_share:g}%"  # 99.8 %, not a rounded 100 %
-            out[f"{kind}_source"] = f"calibrated: {share} of holdout ID exceed"
+            out[kind] = calibrate_threshold(scores, share)
+            # 99.8 %, not a rounded 100 %
+            out[f"{kind}_source"] = f"calibrated: {100 * share:g}% of holdout ID exceed"
     return out
 
 
