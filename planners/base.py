@@ -98,7 +98,7 @@ class SamplingPlannerParams:
             its mirror marks ground in front of it — up close, the ground the rover must
             cross. Nearer obstacles stay marked by what the memory kept from farther away.
             0 = mirror every ground pixel (measured at 4 m: no habitat1 trial freed, more
-            astronaut contacts; README, *The map's operating point*).
+            astronaut contacts; docs/navigation_experiments.md, *The map's operating point*).
         mirror_needs_top: mirror only the columns whose top rows (half the smoothing window)
             are familiar — where the object's top is in view and the ``2h`` assumption can
             hold; a column whose low region runs out of the top of the image (the habitat from
