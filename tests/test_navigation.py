@@ -223,7 +223,8 @@ def test_probabilistic_scores_calibrated_at_a_share_when_asked(models, quick_dat
     assert thresholds(planner, parts, NavigationConfig())["overall"] == 0.8
     used = thresholds(planner, parts, NavigationConfig(overall_share=0.9, regional_share=0.99))
     scores = overall.score(holdout)
-    assert used["overall"] == pytest.approx(calibrate_threshold(scores, 0.9)) != 0.8
+    assert used["overall"] == pytest.approx(calibrate_threshold(scores, 0.9))
+    assert used["overall"] != 0.8
     assert used["overall_source"] == "calibrated: 90% of holdout ID exceed"
     kernel = int(round(planner.params.smooth_fraction * holdout.shape[1])) | 1
     pixels = np.stack([smooth_map(m, kernel) for m in regional.map(holdout)])
@@ -235,3 +236,7 @@ def test_probabilistic_scores_calibrated_at_a_share_when_asked(models, quick_dat
     assert thresholds(gated, parts, NavigationConfig(overall_share=0.9))["overall"] == 0.65
     with pytest.raises(ConfigError, match="overall_share must lie in"):
         NavigationConfig(overall_share=1.0)
+    # a constant score needs no fit, so no holdout data was loaded to calibrate it on
+    constant = {"estimator": estimators.create("none"), "mapper": regional, "holdout": None}
+    with pytest.raises(ConfigError, match="overall_share calibrates on holdout ID data"):
+        thresholds(planner, constant, NavigationConfig(overall_share=0.9))

@@ -105,6 +105,12 @@ def thresholds(planner: Any, parts: dict[str, Any], nav: NavigationConfig) -> di
         else:
             share = nav.threshold_share if forced_share is None else forced_share
             holdout = parts["holdout"]
+            if holdout is None:  # only plugins that need no fit, i.e. constant scores
+                raise ConfigError(
+                    f"navigation.{kind}_share calibrates on holdout ID data, which the "
+                    f"unfitted {type(plugin).__name__} does not use; drop the share or choose "
+                    "a fitted estimator / mapper."
+                )
             if kind == "overall":
                 scores = plugin.score(holdout)
             else:
