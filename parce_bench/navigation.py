@@ -32,7 +32,6 @@ from parce_bench.planners.dynamics_fit import (
 )
 from parce_bench.planners.lqr import LQRParams, LQRTracker
 from parce_bench.reports import Table
-from parce_bench.sim.rendering import object_mask
 
 TRIALS_FILE = "trials.jsonl"
 TIMING_PARTS = ("render", "estimator", "mapper", "planning", "physics")
@@ -224,7 +223,7 @@ def fresh_view(sim: Any) -> dict[str, np.ndarray]:
     frame = sim.render_camera()
     return {
         "image": frame.rgb,
-        "unfamiliar_mask": object_mask(frame, sim.obstacle_ids),
+        "unfamiliar_mask": sim.unfamiliar_mask,
         "body_rotation": frame.rotation,
     }
 

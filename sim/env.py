@@ -168,11 +168,12 @@ class LunarNavEnv(gym.Env):
         collision = False
         for _ in range(self._substeps):
             self.world.client.stepSimulation()
-            self.rover.update(1.0 / self.config.physics_hz)
+            # the state update() reads after the last sub-step is the step's final state
+            state = self.rover.update(1.0 / self.config.physics_hz)
             collision = collision or self.rover.touching(self._obstacle_set)
         self._steps += 1
 
-        distance = self._distance_to_goal()
+        distance = self._distance_to_goal(state)
         reward = self._distance - distance
         terminated = False
         if distance < self.scenario.goal_radius:
@@ -180,7 +181,7 @@ class LunarNavEnv(gym.Env):
                 terminated = True
             else:
                 self._waypoint += 1
-                distance = self._distance_to_goal()
+                distance = self._distance_to_goal(state)
         self._distance = distance
         rollover = self.rover.rolled_over()
         terminated = terminated or rollover
@@ -190,7 +191,7 @@ class LunarNavEnv(gym.Env):
             self.render_camera()
         info = self._info(collision=collision, fresh=fresh)
         info["rollover"] = rollover
-        return self._observation(), float(reward), terminated, truncated, info
+        return self._observation(state), float(reward), terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
         """The latest camera frame (``render_mode="rgb_array"``)."""
@@ -208,7 +209,14 @@ class LunarNavEnv(gym.Env):
         """Render the mast camera now; the observation carries this frame from now on."""
         position, rotation = self.rover.pose()
         self._frame = self.world.render(self.camera, position, rotation)
+        # once per frame, not once per control step (the info of every step carries it)
+        self._unfamiliar = object_mask(self._frame, self.obstacle_ids)
         return self._frame
+
+    @property
+    def unfamiliar_mask(self) -> np.ndarray:
+        """Exact unfamiliar-pixel mask ``(H, W)`` of the latest frame (True = an obstacle)."""
+        return self._unfamiliar.copy()
 
     @property
     def frame(self) -> Frame | None:
@@ -220,11 +228,13 @@ class LunarNavEnv(gym.Env):
         """(x, y) of the current waypoint."""
         return np.array(self.scenario.waypoints[self._waypoint], dtype=np.float64)
 
-    def _distance_to_goal(self) -> float:
-        return float(np.linalg.norm(self.rover.state()[:2] - self.goal))
+    def _distance_to_goal(self, state: np.ndarray | None = None) -> float:
+        state = self.rover.state() if state is None else state
+        return float(np.linalg.norm(state[:2] - self.goal))
 
-    def _observation(self) -> dict[str, np.ndarray]:
-        return {"image": self._frame.rgb.copy(), "state": self.rover.state()}
+    def _observation(self, state: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        state = self.rover.state() if state is None else state
+        return {"image": self._frame.rgb.copy(), "state": state}
 
     def _info(self, collision: bool, fresh: bool) -> dict[str, Any]:
         return {
@@ -233,7 +243,7 @@ class LunarNavEnv(gym.Env):
             "waypoint_index": self._waypoint,
             "goal": self.goal,
             "distance_to_goal": self._distance,
-            "unfamiliar_mask": object_mask(self._frame, self.obstacle_ids),
+            "unfamiliar_mask": self.unfamiliar_mask,
             "sim_time": self.sim_time,
             "frame_fresh": bool(fresh),
         }

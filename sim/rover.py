@@ -102,14 +102,19 @@ class Rover:
         self._command[:] = (v, omega)
         self._set_wheels()
 
-    def update(self, dt: float) -> None:
-        """Integrate the speed and yaw-rate errors over a physics step of ``dt`` seconds."""
-        error = self._command - self.state()[3:5]
+    def update(self, dt: float) -> np.ndarray:
+        """Integrate the speed and yaw-rate errors over a physics step of ``dt`` seconds.
+
+        Returns the :meth:`state` it read (the state after that physics step).
+        """
+        state = self.state()
+        error = self._command - state[3:5]
         bound = self.config.max_correction
         self._correction = np.clip(
             self._correction + self.config.integral_gain * dt * error, -bound, bound
         )
         self._set_wheels()
+        return state
 
     def _set_wheels(self) -> None:
         v, omega = self._command + self._correction

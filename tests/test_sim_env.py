@@ -93,6 +93,14 @@ def test_camera_every_renders_only_when_asked():
     stale = env.step((0.5, 0.0))[0]["image"]
     now = env.render_camera().rgb
     assert stale.shape == now.shape and not np.array_equal(stale, now)  # the rover moved
+    # Between frames the info mask is the latest frame's (computed once per frame), handed
+    # out as a copy, and the observed state is the rover's state after the step.
+    observation, _, _, _, info = env.step((0.5, 0.0))
+    np.testing.assert_array_equal(observation["state"], env.rover.state())
+    latest = np.isin(env.frame.segmentation, env.obstacle_ids)
+    np.testing.assert_array_equal(info["unfamiliar_mask"], latest)
+    info["unfamiliar_mask"][:] = ~latest
+    np.testing.assert_array_equal(env.unfamiliar_mask, latest)
     env.close()
 
 
