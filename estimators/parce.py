@@ -141,20 +141,33 @@ class ParceOverall(OverallEstimator):
                 for z in Z_GRID
             ]
             self.z_ = float(Z_GRID[int(np.argmin(np.abs(np.array(means) - accuracy)))])
-            if self.z_ in (Z_GRID[0], Z_GRID[-1]):
-                # at the grid's end the rule could not match the accuracy: at 5 the
-                # reconstruction factor is ~1 everywhere and the score is nearly p_ĉ alone
-                why = (
-                    "the classifier is under-confident (typically under-trained)"
-                    if self.z_ == Z_GRID[-1]
-                    else "the classifier is over-confident"
-                )
-                warnings.warn(
-                    f"PaRCE's calibrated z hit the end of its grid (z = {self.z_:g}): no z "
-                    f"brings the mean holdout score to the holdout accuracy ({accuracy:.3f}); "
-                    f"{why}. Consider calibrate_z=false (the paper's fixed z).",
-                    stacklevel=3,  # the caller of fit(), not the fit wrapper
-                )
+            self._warn_if_calibration_failed(f" ({accuracy:.3f})", stacklevel=4)
+
+    def _warn_if_calibration_failed(self, accuracy: str, stacklevel: int) -> None:
+        """Warn when the calibrated z ended on the grid's edge (at fit time and on load).
+
+        There the rule could not match the accuracy: at 5 the reconstruction factor is ~1
+        everywhere and the score is nearly p_ĉ alone. Warned on load too, because a cached
+        fit is loaded silently by every later run.
+        """
+        if not (self.params.calibrate_z and self.z_ in (Z_GRID[0], Z_GRID[-1])):
+            return
+        why = (
+            "the classifier is under-confident (typically under-trained)"
+            if self.z_ == Z_GRID[-1]
+            else "the classifier is over-confident"
+        )
+        warnings.warn(
+            f"PaRCE's calibrated z hit the end of its grid (z = {self.z_:g}): no z brings the "
+            f"mean holdout score to the holdout accuracy{accuracy}; {why}, so the score is "
+            "nearly the max softmax alone. Consider calibrate_z=false with a fixed z (the "
+            "paper's 1.645, or the z calibration gives on another training).",
+            stacklevel=stacklevel,  # the caller of fit() / load(), not the wrappers
+        )
+
+    def set_state(self, state: dict) -> None:
+        super().set_state(state)
+        self._warn_if_calibration_failed("", stacklevel=4)
 
     def _score(self, x: torch.Tensor) -> torch.Tensor:
         losses, probs = self._losses_and_probs(x)

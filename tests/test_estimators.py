@@ -60,7 +60,7 @@ def test_class_statistics_use_ddof_0_and_need_every_class():
         class_statistics(np.array([1.0]), np.array([0]), ["a", "b"])
 
 
-def test_parce_z_is_calibrated_by_default_or_fixed_on_request(models, quick_dataset):
+def test_parce_z_is_calibrated_by_default_or_fixed_on_request(models, quick_dataset, tmp_path):
     train, holdout = quick_dataset["train"], quick_dataset["holdout"]
     fixed = ParceOverall(calibrate_z=False).fit(models, train, holdout)
     assert fixed.z_ == Z_95
@@ -72,6 +72,16 @@ def test_parce_z_is_calibrated_by_default_or_fixed_on_request(models, quick_data
     # a z at the grid's end (the 4-epoch test classifier is under-confident: z = 5) is warned
     warned = any("end of its grid" in str(w.message) for w in caught)
     assert warned == (chosen in (Z_GRID[0], Z_GRID[-1]))
+    # a cached fit is loaded silently by every later run, so loading warns the same way
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        loaded = ParceOverall.load(calibrated.save(tmp_path / "parce.pt"), models)
+    assert loaded.z_ == chosen
+    assert any("end of its grid" in str(w.message) for w in caught) == warned
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        ParceOverall.load(fixed.save(tmp_path / "fixed.pt"), models)
+    assert not caught
     # the rule: the grid's z whose mean holdout score is closest to the holdout accuracy
     predicted = predict_logits(models.classifier, holdout.images).argmax(dim=1).numpy()
     accuracy = float((predicted == holdout.labels).mean())
