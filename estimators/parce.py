@@ -141,9 +141,9 @@ class ParceOverall(OverallEstimator):
                 for z in Z_GRID
             ]
             self.z_ = float(Z_GRID[int(np.argmin(np.abs(np.array(means) - accuracy)))])
-            self._warn_if_calibration_failed(f" ({accuracy:.3f})", stacklevel=4)
+            self._warn_if_calibration_failed(accuracy, stacklevel=4)
 
-    def _warn_if_calibration_failed(self, accuracy: str, stacklevel: int) -> None:
+    def _warn_if_calibration_failed(self, accuracy: float | None, stacklevel: int) -> None:
         """Warn when the calibrated z ended on the grid's edge (at fit time and on load).
 
         There the rule could not match the accuracy: at 5 the reconstruction factor is ~1
@@ -152,6 +152,7 @@ class ParceOverall(OverallEstimator):
         """
         if not (self.params.calibrate_z and self.z_ in (Z_GRID[0], Z_GRID[-1])):
             return
+        measured = "" if accuracy is None else f" ({accuracy:.3f})"
         why = (
             "the classifier is under-confident (typically under-trained)"
             if self.z_ == Z_GRID[-1]
@@ -159,15 +160,15 @@ class ParceOverall(OverallEstimator):
         )
         warnings.warn(
             f"PaRCE's calibrated z hit the end of its grid (z = {self.z_:g}): no z brings the "
-            f"mean holdout score to the holdout accuracy{accuracy}; {why}, so the score is "
+            f"mean holdout score to the holdout accuracy{measured}; {why}, so the score is "
             "nearly the max softmax alone. Consider calibrate_z=false with a fixed z (the "
-            "paper's 1.645, or the z calibration gives on another training).",
+            "paper's 1.645, or a z calibrated on another training of the same setup).",
             stacklevel=stacklevel,  # the caller of fit() / load(), not the wrappers
         )
 
     def set_state(self, state: dict) -> None:
         super().set_state(state)
-        self._warn_if_calibration_failed("", stacklevel=4)
+        self._warn_if_calibration_failed(None, stacklevel=4)
 
     def _score(self, x: torch.Tensor) -> torch.Tensor:
         losses, probs = self._losses_and_probs(x)

@@ -134,6 +134,7 @@ class LunarNavEnv(gym.Env):
         self.action_space = spaces.Box(ACTION_LOW, ACTION_HIGH, dtype=np.float32)
         self._substeps = self.config.physics_hz // 10
         self._frame: Frame | None = None
+        self._unfamiliar: np.ndarray | None = None
         self._steps = 0
         self._waypoint = 0
 
@@ -216,6 +217,8 @@ class LunarNavEnv(gym.Env):
     @property
     def unfamiliar_mask(self) -> np.ndarray:
         """Exact unfamiliar-pixel mask ``(H, W)`` of the latest frame (True = an obstacle)."""
+        if self._unfamiliar is None:
+            raise RuntimeError("No frame rendered yet; call reset() first.")
         return self._unfamiliar.copy()
 
     @property
