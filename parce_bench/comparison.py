@@ -4,7 +4,10 @@ Each sweep job leaves a ``results.json`` (DESIGN §6) in its folder. :func:`coll
 them, and :func:`comparison_tables` lays them out like the paper's tables: overall estimators
 (KS / AUROC / FPR@95TPR for the three pairs, plus time), regional mappers (two pixel pairs), and
 navigation (success, timeout, collision, time, path length) per estimator × mapper × planner.
-Jobs that differ only in seed are averaged (navigation weighted by trials).
+Jobs that differ only in seed are averaged (navigation weighted by trials). A navigation row
+pooled over several trainings (seeds, or profiles that train differently) also shows how many
+and the lowest and highest success and collision rate among them: one trained model's tuned
+operating point need not carry over to the next (README, *Across trainings*).
 """
 
 from __future__ import annotations
@@ -38,6 +41,10 @@ NAV_BEST = {
     "navigation_time": "min",
     "path_length": "min",
 }
+
+
+#: Profile fields that do not change the trained models (navigation and evaluation only).
+NOT_TRAINING_FIELDS = ("name", "trials", "eval_images")
 
 
 class NoResultsError(FileNotFoundError):
@@ -135,8 +142,39 @@ def _navigation_key(config: dict[str, Any], planner: str) -> tuple[str, str, str
     )
 
 
+def training_key(config: dict[str, Any]) -> str | None:
+    """Which trained models a run's competency came from: its seed, its data and the profile's
+    training fields, as a string; None for oracle runs, which use no trained model."""
+    if (config.get("navigation") or {}).get("oracle"):
+        return None
+    profile = {
+        k: v for k, v in (config.get("profile") or {}).items() if k not in NOT_TRAINING_FIELDS
+    }
+    data = {k: config.get(k) for k in ("seed", "data_dir", "data_labels")}
+    return json.dumps({**data, "profile": profile}, sort_keys=True, default=str)
+
+
+def _across_trainings(
+    entries: list[tuple[dict[str, Any], str | None]],
+) -> list[int | str | None]:
+    """[trainings, success range, collision range] of one row; the ranges ("0.62–0.88") only
+    when the row pools more than one training."""
+    by_training: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    for entry, training in entries:
+        if training is not None:
+            by_training[training].append(entry)
+    if len(by_training) < 2:
+        return [len(by_training) or None, None, None]
+    ranges: list[int | str | None] = [len(by_training)]
+    for key in ("success_rate", "collision_rate"):
+        rates = [_weighted(group, key) for group in by_training.values()]
+        known = [r for r in rates if r is not None]
+        ranges.append(f"{min(known):.2f}–{max(known):.2f}" if known else None)
+    return ranges
+
+
 def _navigation_table(runs: list[dict[str, Any]], scenario: str | None) -> Table | None:
-    grouped: dict[tuple[str, str, str], list[dict[str, Any]]] = defaultdict(list)
+    grouped: dict[tuple[str, str, str], list[tuple[dict[str, Any], str | None]]] = defaultdict(list)
     for run in runs:
         config = run.get("config", {})
         for planner, result in run.get("navigation", {}).items():
@@ -144,7 +182,7 @@ def _navigation_table(runs: list[dict[str, Any]], scenario: str | None) -> Table
                 continue
             entry = result if scenario is None else result.get("per_scenario", {}).get(scenario)
             if entry:
-                grouped[_navigation_key(config, planner)].append(entry)
+                grouped[_navigation_key(config, planner)].append((entry, training_key(config)))
     if not grouped:
         return None
     columns = [
@@ -157,10 +195,14 @@ def _navigation_table(runs: list[dict[str, Any]], scenario: str | None) -> Table
         "Time (s)",
         "Path (m)",
         "Trials",
+        "Trainings",
+        "Success range",
+        "Collision range",
     ]
     best = dict(zip(columns[3:8], NAV_BEST.values(), strict=True))
     rows = []
-    for (estimator, mapper, planner), entries in sorted(grouped.items()):
+    for (estimator, mapper, planner), pairs in sorted(grouped.items()):
+        entries = [entry for entry, _ in pairs]
         rows.append(
             [
                 estimator,
@@ -168,6 +210,7 @@ def _navigation_table(runs: list[dict[str, Any]], scenario: str | None) -> Table
                 planner,
                 *[_weighted(entries, key) for key in NAV_KEYS],
                 int(sum(e.get("trials", 0) for e in entries)),
+                *_across_trainings(pairs),
             ]
         )
     title = "Navigation, all scenarios" if scenario is None else f"Navigation, {scenario}"

@@ -81,3 +81,29 @@ def test_navigation_rows_name_the_oracle_and_non_default_planner_parameters(tmp_
         ("oracle", "oracle", "trajectory_both"),
         ("oracle", "oracle", "trajectory_both(memory_replans=0)"),
     ]
+
+
+def test_a_row_pooled_over_trainings_shows_their_count_and_range(tmp_path):
+    profile = {"name": "default", "epochs": 30, "training_threads": 2, "trials": 10}
+    one_thread = {**profile, "training_threads": 1}
+    # seed 0 in two blocks of trial seeds: one training; seed 1 and a one-thread training
+    _write_run(tmp_path / "a", "none", "trajectory_both", 0.7, 0.8, seed=0, profile=profile)
+    _write_run(
+        tmp_path / "b",
+        "none",
+        "trajectory_both",
+        0.7,
+        0.6,
+        seed=0,
+        profile={**profile, "trials": 5},  # navigation-only field: same models
+        navigation={"first_trial": 10},
+    )
+    _write_run(tmp_path / "c", "none", "trajectory_both", 0.7, 0.5, seed=1, profile=profile)
+    _write_run(tmp_path / "d", "none", "trajectory_both", 0.7, 0.2, seed=0, profile=one_thread)
+    (row,) = comparison_tables(collect_runs(tmp_path))["navigation"].rows
+    assert row[8:] == [40, 3, "0.20–0.70", "0.10–0.10"]  # seed 0 pools to 0.7
+    assert row[3] == pytest.approx(0.525)
+
+    _write_run(tmp_path / "oracle", "none", "baseline", 0.7, 0.9, navigation={"oracle": True})
+    single = {r[2]: r for r in comparison_tables(collect_runs(tmp_path))["navigation"].rows}
+    assert single["baseline"][9:] == [None, None, None]  # the oracle uses no trained model
