@@ -28,6 +28,7 @@ from parce_bench.interfaces import NotFittedError, OverallEstimator, Plan, Plann
 
 from .competency import (
     PROBABILISTIC_THRESHOLD,
+    SMOOTHINGS,
     CompetencySource,
     ModelCompetency,
     OracleCompetency,
@@ -71,8 +72,10 @@ class SamplingPlannerParams:
         overall_threshold, regional_threshold: competency below these is low; None = 0.8 for
             probabilistic scores, else calibrated on holdout ID data by the runner.
         backup_time, safe_turn_time: durations (s) of the safe manoeuvre's two parts.
-        smooth_fraction: average-pooling window of the regional map as a fraction of the
-            image height (the paper: 31 px at 240 px).
+        smooth_fraction: pooling window of the regional map as a fraction of the image
+            height (the paper: 31 px at 240 px).
+        smoothing: ``"average"`` pooling (the paper's) or ``"min"`` pooling, which widens a
+            thin low region (a ladder's leg on the ground) instead of averaging it away.
         front_distance: length (m) ahead of the bumper of the region turning planners check.
         clearance: margin (m) added on each side of the rover's footprint when checking
             competency: an obstacle leaves the camera's narrow view while the rover passes
@@ -150,6 +153,7 @@ class SamplingPlannerParams:
     backup_time: float = 1.0
     safe_turn_time: float = 1.0
     smooth_fraction: float = 31 / 240
+    smoothing: str = "average"
     front_distance: float = 2.5
     clearance: float = 0.2
     footprint_along: int = 3
@@ -189,6 +193,8 @@ class SamplingPlannerParams:
             "silent_map_cooldown": self.silent_map_cooldown >= 0,
         }
         bad = [name for name, ok in checks.items() if not ok]
+        if self.smoothing not in SMOOTHINGS:
+            bad.append("smoothing")
         if bad:
             values = ", ".join(f"{name}={getattr(self, name)!r}" for name in bad)
             raise ValueError(
@@ -364,10 +370,10 @@ class SamplingPlanner(Planner):
         return value
 
     def competency_map(self, observation: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
-        """The regional map, smoothed with the navigation's average pooling (and mirrored)."""
+        """The regional map, smoothed as ``smoothing`` says (and mirrored)."""
         raw = self.competency_.regional(observation)
-        kernel = int(round(self.params.smooth_fraction * raw.shape[0])) | 1  # odd window
-        smoothed = smooth_map(raw, kernel)
+        smoothed = self.smoothed(raw)
+        kernel = self._smoothing_window(raw.shape[0])
         if self.params.horizon_mirror:
             if not self.params.remember_mirror:
                 info["unmirrored_map"] = smoothed
@@ -377,6 +383,14 @@ class SamplingPlanner(Planner):
             )
         info["map"] = smoothed
         return smoothed
+
+    def smoothed(self, raw_map: np.ndarray) -> np.ndarray:
+        """A raw regional map ``(H, W)`` pooled as this planner reads it (``smoothing`` over an
+        odd window of ``smooth_fraction`` of the height); thresholds calibrate on the same."""
+        return smooth_map(raw_map, self._smoothing_window(raw_map.shape[0]), self.params.smoothing)
+
+    def _smoothing_window(self, height: int) -> int:
+        return int(round(self.params.smooth_fraction * height)) | 1  # odd
 
     def remember_low_ground(self, competency_map: np.ndarray, state: np.ndarray) -> None:
         """Put the world ground points of the map's low pixels into the memory."""

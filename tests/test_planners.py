@@ -157,6 +157,18 @@ def test_thresholds_and_smoothing():
     assert smoothed[0, 19] == 1.0  # borders are not darkened by zero padding
 
 
+def test_min_smoothing_widens_a_thin_low_stripe_that_averaging_washes_out():
+    ground = np.ones((24, 24))
+    ground[:, 12] = 0.3  # a ladder's leg: one pixel wide
+    average, minimum = smooth_map(ground, 7), smooth_map(ground, 7, "min")
+    assert average.min() > 0.8  # averaged away: no path would be dropped at 0.8
+    assert (minimum[:, 9:16] == 0.3).all() and minimum[:, 8].min() == 1.0  # 3 px each side
+    with pytest.raises(ValueError, match="smoothing must be one of"):
+        smooth_map(ground, 7, "median")
+    with pytest.raises(ValueError, match="smoothing='median'"):
+        planners.get("trajectory_both").Params(smoothing="median")
+
+
 def test_safe_turn_goes_to_the_competent_side_and_handles_an_all_low_map():
     left_ok = np.zeros((10, 10))
     left_ok[:, :5] = 1.0

@@ -33,7 +33,6 @@ from parce_bench.navigation_plots import plot_trajectories, scene_of, write_plan
 from parce_bench.planners.competency import (
     PROBABILISTIC_THRESHOLD,
     calibrate_threshold,
-    smooth_map,
 )
 from parce_bench.planners.dynamics_fit import DynamicsFit
 from parce_bench.registry import estimators, mappers, planners
@@ -114,8 +113,7 @@ def thresholds(planner: Any, parts: dict[str, Any], nav: NavigationConfig) -> di
             if kind == "overall":
                 scores = plugin.score(holdout)
             else:
-                kernel = int(round(planner.params.smooth_fraction * holdout.shape[1])) | 1
-                scores = np.stack([smooth_map(m, kernel) for m in plugin.map(holdout)])
+                scores = np.stack([planner.smoothed(m) for m in plugin.map(holdout)])
             out[kind] = calibrate_threshold(scores, share)
             # 99.8 %, not a rounded 100 %
             out[f"{kind}_source"] = f"calibrated: {100 * share:g}% of holdout ID exceed"
