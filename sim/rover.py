@@ -13,7 +13,6 @@ mount is given in.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -69,14 +68,8 @@ class Rover:
         }
         self.wheels = [names[name] for name in WHEEL_JOINTS]
         self.length, self.width, self.wheel_radius, self.track = self._measure()
-        self._command = (0.0, 0.0)  # commanded (v, ω)
-        self._correction = (0.0, 0.0)  # integral feedback on (v, ω)
-        # Called at every physics step (5 per control step): bound once, because
-        # pybullet_utils' BulletClient builds each call anew (a partial and an inspect check).
-        self._read_pose = client.getBasePositionAndOrientation
-        self._read_velocity = client.getBaseVelocity
-        self._read_contacts = client.getContactPoints
-        self._set_motors = client.setJointMotorControlArray
+        self._command = np.zeros(2)  # commanded (v, ω)
+        self._correction = np.zeros(2)  # integral feedback on (v, ω)
 
     def _measure(self) -> tuple[float, float, float, float]:
         """Size of the collision geometry, measured at the origin with zero yaw."""
@@ -101,12 +94,12 @@ class Rover:
         self.client.resetBaseVelocity(self.body, [0, 0, 0], [0, 0, 0])
         for joint in range(self.client.getNumJoints(self.body)):
             self.client.resetJointState(self.body, joint, 0.0, 0.0)
-        self._correction = (0.0, 0.0)
+        self._correction[:] = 0.0
         self.drive(0.0, 0.0)
 
     def drive(self, v: float, omega: float) -> None:
         """Command forward speed ``v`` (m/s) and yaw rate ``omega`` (rad/s)."""
-        self._command = (float(v), float(omega))
+        self._command[:] = (v, omega)
         self._set_wheels()
 
     def update(self, dt: float) -> np.ndarray:
@@ -115,24 +108,20 @@ class Rover:
         Returns the :meth:`state` it read (the state after that physics step).
         """
         state = self.state()
-        gain, bound = self.config.integral_gain * dt, self.config.max_correction
-        # plain floats: numpy's overhead on 2-vectors was a fifth of the physics step
-        self._correction = tuple(
-            min(bound, max(-bound, correction + gain * (command - float(measured))))
-            for correction, command, measured in zip(
-                self._correction, self._command, state[3:5], strict=True
-            )
+        error = self._command - state[3:5]
+        bound = self.config.max_correction
+        self._correction = np.clip(
+            self._correction + self.config.integral_gain * dt * error, -bound, bound
         )
         self._set_wheels()
         return state
 
     def _set_wheels(self) -> None:
-        v = self._command[0] + self._correction[0]
-        omega = self._command[1] + self._correction[1]
+        v, omega = self._command + self._correction
         half_track = 0.5 * self.track * self.config.track_slip_factor
         left = (v - omega * half_track) / self.wheel_radius
         right = (v + omega * half_track) / self.wheel_radius
-        self._set_motors(
+        self.client.setJointMotorControlArray(
             self.body,
             self.wheels,
             p.VELOCITY_CONTROL,
@@ -148,20 +137,12 @@ class Rover:
 
     def state(self) -> np.ndarray:
         """``[x, y, θ, v, ω]``: position, heading, forward speed and yaw rate."""
-        position, (qx, qy, qz, qw) = self._read_pose(self.body)
-        linear, angular = self._read_velocity(self.body)
-        # The rotation's forward (first) and up (third) columns, in the operation order of
-        # Bullet's btMatrix3x3::setRotation, which pose() calls through getMatrixFromQuaternion.
-        scale = 2.0 / (qx * qx + qy * qy + qz * qz + qw * qw)
-        xs, ys, zs = qx * scale, qy * scale, qz * scale
-        wx, wy, wz = qw * xs, qw * ys, qw * zs
-        xx, xy, xz = qx * xs, qx * ys, qx * zs
-        yy, yz = qy * ys, qy * zs
-        forward = (1.0 - (yy + qz * zs), xy + wz, xz - wy)
-        up = (xz + wy, yz - wx, 1.0 - (xx + yy))
-        speed = linear[0] * forward[0] + linear[1] * forward[1] + linear[2] * forward[2]
-        yaw_rate = angular[0] * up[0] + angular[1] * up[1] + angular[2] * up[2]
-        heading = math.atan2(forward[1], forward[0])
+        position, rotation = self.pose()
+        linear, angular = self.client.getBaseVelocity(self.body)
+        forward = rotation[:, 0]
+        heading = float(np.arctan2(forward[1], forward[0]))
+        speed = float(np.dot(linear, forward))
+        yaw_rate = float(np.dot(angular, rotation[:, 2]))
         return np.array([position[0], position[1], heading, speed, yaw_rate], dtype=np.float32)
 
     def rolled_over(self) -> bool:
@@ -171,4 +152,4 @@ class Rover:
 
     def touching(self, bodies: frozenset[int]) -> bool:
         """Whether the rover touches any of ``bodies`` after the last physics step."""
-        return any(c[2] in bodies for c in self._read_contacts(bodyA=self.body))
+        return any(c[2] in bodies for c in self.client.getContactPoints(bodyA=self.body))
