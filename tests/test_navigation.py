@@ -200,6 +200,11 @@ def test_non_probabilistic_scores_get_thresholds_calibrated_on_holdout_id(models
     kernel = int(round(planner.params.smooth_fraction * holdout.shape[1])) | 1
     pixels = np.stack([smooth_map(m, kernel) for m in recon.map(holdout)])
     assert used["regional"] == pytest.approx(calibrate_threshold(pixels, 0.9))
+    # min pooling: calibrated on min-pooled holdout maps, so lower than on averaged ones
+    pooled_min = planners.create("trajectory_both", smoothing="min")
+    low = thresholds(pooled_min, parts, NavigationConfig(threshold_share=0.9))["regional"]
+    pixels_min = np.stack([smooth_map(m, kernel, "min") for m in recon.map(holdout)])
+    assert low == pytest.approx(calibrate_threshold(pixels_min, 0.9)) and low < used["regional"]
     # a probabilistic estimator keeps the paper's 0.8; a configured threshold wins
     parts["estimator"] = estimators.create("none")
     assert thresholds(planner, parts, NavigationConfig())["overall"] == 0.8
