@@ -192,9 +192,11 @@ class SamplingPlannerParams:
             "mirror_min_distance": self.mirror_min_distance >= 0,
             "silent_map_cooldown": self.silent_map_cooldown >= 0,
         }
-        bad = [name for name, ok in checks.items() if not ok]
         if self.smoothing not in SMOOTHINGS:
-            bad.append("smoothing")
+            raise ValueError(
+                f"Bad planner parameter: smoothing={self.smoothing!r} (one of {SMOOTHINGS})."
+            )
+        bad = [name for name, ok in checks.items() if not ok]
         if bad:
             values = ", ".join(f"{name}={getattr(self, name)!r}" for name in bad)
             raise ValueError(

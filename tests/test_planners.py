@@ -165,7 +165,7 @@ def test_min_smoothing_widens_a_thin_low_stripe_that_averaging_washes_out():
     assert (minimum[:, 9:16] == 0.3).all() and minimum[:, 8].min() == 1.0  # 3 px each side
     with pytest.raises(ValueError, match="smoothing must be one of"):
         smooth_map(ground, 7, "median")
-    with pytest.raises(ValueError, match="smoothing='median'"):
+    with pytest.raises(ValueError, match=r"smoothing='median' \(one of \('average', 'min'\)\)"):
         planners.get("trajectory_both").Params(smoothing="median")
 
 
