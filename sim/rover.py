@@ -13,6 +13,7 @@ mount is given in.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -68,8 +69,14 @@ class Rover:
         }
         self.wheels = [names[name] for name in WHEEL_JOINTS]
         self.length, self.width, self.wheel_radius, self.track = self._measure()
-        self._command = np.zeros(2)  # commanded (v, ω)
-        self._correction = np.zeros(2)  # integral feedback on (v, ω)
+        self._command = (0.0, 0.0)  # commanded (v, ω)
+        self._correction = (0.0, 0.0)  # integral feedback on (v, ω)
+        # state(), update() and touching() run at every physics sub-step; pybullet_utils'
+        # BulletClient builds a new partial for each attribute access, so bind them once.
+        self._read_pose = client.getBasePositionAndOrientation
+        self._read_velocity = client.getBaseVelocity
+        self._read_contacts = client.getContactPoints
+        self._set_motors = client.setJointMotorControlArray
 
     def _measure(self) -> tuple[float, float, float, float]:
         """Size of the collision geometry, measured at the origin with zero yaw."""
@@ -94,12 +101,12 @@ class Rover:
         self.client.resetBaseVelocity(self.body, [0, 0, 0], [0, 0, 0])
         for joint in range(self.client.getNumJoints(self.body)):
             self.client.resetJointState(self.body, joint, 0.0, 0.0)
-        self._correction[:] = 0.0
+        self._correction = (0.0, 0.0)
         self.drive(0.0, 0.0)
 
     def drive(self, v: float, omega: float) -> None:
         """Command forward speed ``v`` (m/s) and yaw rate ``omega`` (rad/s)."""
-        self._command[:] = (v, omega)
+        self._command = (float(v), float(omega))
         self._set_wheels()
 
     def update(self, dt: float) -> np.ndarray:
@@ -108,20 +115,25 @@ class Rover:
         Returns the :meth:`state` it read (the state after that physics step).
         """
         state = self.state()
-        error = self._command - state[3:5]
-        bound = self.config.max_correction
-        self._correction = np.clip(
-            self._correction + self.config.integral_gain * dt * error, -bound, bound
+        gain, bound = self.config.integral_gain * dt, self.config.max_correction
+        # Plain floats, not numpy 2-vectors: numpy's per-call overhead was 40 µs of every
+        # sub-step (the same values: float64 arithmetic either way).
+        self._correction = tuple(
+            min(bound, max(-bound, correction + gain * (command - float(measured))))
+            for correction, command, measured in zip(
+                self._correction, self._command, state[3:5], strict=True
+            )
         )
         self._set_wheels()
         return state
 
     def _set_wheels(self) -> None:
-        v, omega = self._command + self._correction
+        v = self._command[0] + self._correction[0]
+        omega = self._command[1] + self._correction[1]
         half_track = 0.5 * self.track * self.config.track_slip_factor
         left = (v - omega * half_track) / self.wheel_radius
         right = (v + omega * half_track) / self.wheel_radius
-        self.client.setJointMotorControlArray(
+        self._set_motors(
             self.body,
             self.wheels,
             p.VELOCITY_CONTROL,
@@ -137,12 +149,15 @@ class Rover:
 
     def state(self) -> np.ndarray:
         """``[x, y, θ, v, ω]``: position, heading, forward speed and yaw rate."""
-        position, rotation = self.pose()
-        linear, angular = self.client.getBaseVelocity(self.body)
-        forward = rotation[:, 0]
-        heading = float(np.arctan2(forward[1], forward[0]))
-        speed = float(np.dot(linear, forward))
-        yaw_rate = float(np.dot(angular, rotation[:, 2]))
+        position, orientation = self._read_pose(self.body)
+        linear, angular = self._read_velocity(self.body)
+        # Row-major 3×3 rotation: forward is column 0 (m[0], m[3], m[6]), up column 2. Plain
+        # floats again; numpy's atan2 and dot may differ in the last float64 bit, never in
+        # the float32 state (300,000 random poses each, and five trials' digests, compared).
+        m = p.getMatrixFromQuaternion(orientation)
+        heading = math.atan2(m[3], m[0])
+        speed = linear[0] * m[0] + linear[1] * m[3] + linear[2] * m[6]
+        yaw_rate = angular[0] * m[2] + angular[1] * m[5] + angular[2] * m[8]
         return np.array([position[0], position[1], heading, speed, yaw_rate], dtype=np.float32)
 
     def rolled_over(self) -> bool:
@@ -152,4 +167,4 @@ class Rover:
 
     def touching(self, bodies: frozenset[int]) -> bool:
         """Whether the rover touches any of ``bodies`` after the last physics step."""
-        return any(c[2] in bodies for c in self.client.getContactPoints(bodyA=self.body))
+        return any(c[2] in bodies for c in self._read_contacts(bodyA=self.body))
