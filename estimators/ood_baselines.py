@@ -51,6 +51,12 @@ from parce_bench.interfaces import OverallEstimator, PerceptionModels
 FIT_BATCH = 256
 
 
+def _require(condition: bool, message: str) -> None:
+    """A parameter range check: refused here, not deep inside pytorch-ood at the first score."""
+    if not condition:
+        raise ValueError(message)
+
+
 class PytorchOODEstimator(OverallEstimator):
     """Adapter: a pytorch-ood detector as an overall estimator (competency = −outlier score).
 
@@ -97,7 +103,11 @@ class PytorchOODEstimator(OverallEstimator):
                     ]
                 )
             self.fit_labels_ = torch.from_numpy(split.labels)
+            self._check_representation(self.fit_inputs_)
         self._build()
+
+    def _check_representation(self, inputs: torch.Tensor) -> None:
+        """Refuse parameters the fitting representation ``(N, D)`` cannot support."""
 
     def _build(self) -> None:
         # a private attribute (no trailing _): rebuilt from the saved state, never saved itself
@@ -157,6 +167,9 @@ class EnergyParams:
 
     temperature: float = 1.0
 
+    def __post_init__(self) -> None:
+        _require(self.temperature > 0, f"energy needs temperature > 0, got {self.temperature}.")
+
 
 class EnergyEstimator(PytorchOODEstimator):
     """Negative free energy −E(x) = T · logsumexp(logits / T)."""
@@ -188,6 +201,12 @@ class OpenMaxParams:
     tailsize: int = 25
     alpha: int = 1
 
+    def __post_init__(self) -> None:
+        _require(
+            self.tailsize >= 1 and self.alpha >= 1,
+            f"openmax needs tailsize ≥ 1 and alpha ≥ 1, got {self.tailsize} and {self.alpha}.",
+        )
+
 
 class OpenMaxEstimator(PytorchOODEstimator):
     """Negative OpenMax probability of the unknown class."""
@@ -217,6 +236,9 @@ class KNNParams:
 
     k: int = 50
 
+    def __post_init__(self) -> None:
+        _require(self.k >= 1, f"knn needs k ≥ 1, got {self.k}.")
+
 
 class KNNEstimator(PytorchOODEstimator):
     """Negative distance to the k-th nearest normalised training feature (Sun et al.)."""
@@ -233,6 +255,9 @@ class DICEParams:
     """Attributes: p: fraction in [0, 1) of the weakest weight contributions dropped."""
 
     p: float = 0.7
+
+    def __post_init__(self) -> None:
+        _require(0.0 <= self.p < 1.0, f"dice needs p in [0, 1), got {self.p}.")
 
 
 class DICEEstimator(PytorchOODEstimator):
@@ -252,6 +277,9 @@ class ViMParams:
 
     d: int = 64
 
+    def __post_init__(self) -> None:
+        _require(self.d >= 1, f"vim needs d ≥ 1, got {self.d}.")
+
 
 class ViMEstimator(PytorchOODEstimator):
     """ViM: virtual logit from the feature residual beyond the principal subspace."""
@@ -259,6 +287,13 @@ class ViMEstimator(PytorchOODEstimator):
     Params = ViMParams
     inputs: ClassVar[str] = "features"
     precise: ClassVar[bool] = True
+
+    def _check_representation(self, inputs: torch.Tensor) -> None:
+        width = inputs.shape[1]
+        _require(
+            self.params.d < width,
+            f"vim's d = {self.params.d} must be below the feature width {width}.",
+        )
 
     def make_detector(self, models: PerceptionModels) -> Detector:
         head = models.classifier.head
@@ -270,6 +305,12 @@ class ReActParams:
     """Attributes: percentile: activation percentile (fraction) where features are clipped."""
 
     percentile: float = 0.9
+
+    def __post_init__(self) -> None:
+        _require(
+            0.0 < self.percentile <= 1.0,
+            f"react needs percentile in (0, 1], got {self.percentile}.",
+        )
 
 
 class ReActEstimator(PytorchOODEstimator):
@@ -290,6 +331,12 @@ class ODINParams:
 
     temperature: float = 1000.0
     eps: float = 0.0014
+
+    def __post_init__(self) -> None:
+        _require(
+            self.temperature > 0 and self.eps >= 0,
+            f"odin needs temperature > 0 and eps ≥ 0, got {self.temperature} and {self.eps}.",
+        )
 
 
 class ODINEstimator(PytorchOODEstimator):
@@ -312,6 +359,9 @@ class MCDropoutParams:
 
     samples: int = 30
     seed: int = 0
+
+    def __post_init__(self) -> None:
+        _require(self.samples >= 1, f"mc_dropout needs samples ≥ 1, got {self.samples}.")
 
 
 class MCDropoutEstimator(PytorchOODEstimator):

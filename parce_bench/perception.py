@@ -55,11 +55,7 @@ def plugin_from_config(registry: Registry, node: DictConfig | dict | None, where
             f"({', '.join(registry.names())})."
         )
     cls = registry.get(str(data.pop("name")))
-    try:
-        params = to_dataclass(data, cls.Params, where)
-    except ValueError as error:  # a Params __post_init__ check
-        raise ConfigError(f"Bad value in '{where}': {error}") from error
-    return cls(params)
+    return cls(to_dataclass(data, cls.Params, where))  # a bad value raises ConfigError there
 
 
 def fit_cached(

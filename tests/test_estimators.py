@@ -8,6 +8,7 @@ import pytest
 import torch
 from scipy.stats import norm
 
+from parce_bench.config import ConfigError
 from parce_bench.estimators.ood_baselines import MCDropoutEstimator
 from parce_bench.estimators.padim import PadimMap
 from parce_bench.estimators.parce import (
@@ -24,6 +25,7 @@ from parce_bench.images import ImageInputError, to_tensor
 from parce_bench.interfaces import NotFittedError, PerceptionModels
 from parce_bench.metrics import auroc
 from parce_bench.models import Classifier
+from parce_bench.perception import plugin_from_config
 from parce_bench.registry import estimators
 from parce_bench.segmentation import colour_segments, scaled_pixels, segment_means
 from parce_bench.training import predict_logits
@@ -205,6 +207,37 @@ def test_bad_parameters_fail_clearly():
         ParceRegional(smoothing="median")
     with pytest.raises(TypeError, match="has no parameter"):
         estimators.create("knn", neighbours=3)
+
+
+@pytest.mark.parametrize(
+    ("name", "bad", "message"),
+    [
+        ("knn", {"k": 0}, "knn needs k ≥ 1"),
+        ("energy", {"temperature": 0.0}, "energy needs temperature > 0"),
+        ("openmax", {"tailsize": 0}, "openmax needs tailsize ≥ 1"),
+        ("dice", {"p": 1.0}, "dice needs p in"),
+        ("vim", {"d": 0}, "vim needs d ≥ 1"),
+        ("react", {"percentile": 0.0}, "react needs percentile in"),
+        ("odin", {"eps": -0.1}, "odin needs temperature > 0 and eps ≥ 0"),
+        ("mc_dropout", {"samples": 0}, "mc_dropout needs samples ≥ 1"),
+    ],
+)
+def test_baseline_parameters_are_range_checked_when_created(name, bad, message):
+    with pytest.raises(ValueError, match=message):
+        estimators.create(name, **bad)
+    # from the command line: one clear ConfigError naming the config node, not a traceback
+    # from pytorch-ood or scikit-learn at the first score
+    with pytest.raises(ConfigError) as error:
+        plugin_from_config(estimators, {"name": name, **bad}, "estimator")
+    assert str(error.value).count("Bad value in 'estimator'") == 1, str(error.value)
+
+
+def test_vim_subspace_must_be_narrower_than_the_features(models, quick_dataset):
+    width = models.classifier.head.in_features
+    with pytest.raises(ValueError, match=f"below the feature width {width}"):
+        estimators.create("vim", d=width).fit(
+            models, quick_dataset["train"], quick_dataset["holdout"]
+        )
 
 
 def test_knn_k_is_configurable_and_checked(models, quick_dataset):
