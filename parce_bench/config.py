@@ -14,6 +14,8 @@ from typing import Any, TypeVar
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
+from parce_bench.models import check_image_size
+
 
 class ConfigError(ValueError):
     """A config value is missing, of the wrong type, or out of range."""
@@ -66,6 +68,10 @@ class ProfileConfig:
                 f"profile image size {self.image_height}×{self.image_width} is too small; "
                 "use at least 32×32."
             )
+        try:  # refused now, not after the dataset has been rendered for training to fail
+            check_image_size((self.image_height, self.image_width))
+        except ValueError as error:
+            raise ConfigError(f"profile: {error}") from None
         for key in (
             "id_images",
             "ood_images",

@@ -98,6 +98,8 @@ def test_profiles_validate():
             assert profile.name == name
     with pytest.raises(ConfigError, match="too small"):
         to_dataclass({"image_height": 8}, ProfileConfig, "profile")
+    with pytest.raises(ConfigError, match="50×128 does not fit the conv stack"):
+        to_dataclass({"image_height": 50}, ProfileConfig, "profile")  # before any rendering
     with pytest.raises(ConfigError, match="Unknown key"):
         to_dataclass(OmegaConf.create({"epoch": 3}), ProfileConfig, "profile")
     with pytest.raises(ConfigError, match="Bad value"):
