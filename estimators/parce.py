@@ -17,6 +17,7 @@ formula on its hole loss ℓ_s, without the p_ĉ factor; every pixel takes its s
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass, fields
 from typing import ClassVar
@@ -92,6 +93,12 @@ def _softmax(classifier: torch.nn.Module, x: torch.Tensor) -> torch.Tensor:
 
 
 # --- overall ---------------------------------------------------------------------------
+def check_z(z: float) -> None:
+    """A z-score must be a finite number (NaN or ∞ would make every score NaN, 0 or 1)."""
+    if not math.isfinite(z):
+        raise ValueError(f"parce needs a finite z, got {z}.")
+
+
 @dataclass
 class ParceParams:
     """Attributes:
@@ -105,6 +112,9 @@ class ParceParams:
 
     z: float = Z_95
     calibrate_z: bool = True
+
+    def __post_init__(self) -> None:
+        check_z(self.z)
 
 
 class ParceOverall(OverallEstimator):
@@ -211,6 +221,7 @@ class ParceRegionalParams(SegmenterParams):
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        check_z(self.z)
         for key, allowed in (
             ("class_weights", ("image", "uniform")),
             ("grouping", ("colour", "segment")),

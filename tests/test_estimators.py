@@ -207,6 +207,11 @@ def test_bad_parameters_fail_clearly():
         ParceRegional(smoothing="median")
     with pytest.raises(TypeError, match="has no parameter"):
         estimators.create("knn", neighbours=3)
+    for bad_z in (float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="parce needs a finite z"):
+            ParceOverall(z=bad_z)
+        with pytest.raises(ValueError, match="parce needs a finite z"):
+            ParceRegional(z=bad_z)
 
 
 @pytest.mark.parametrize(
