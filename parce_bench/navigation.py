@@ -26,6 +26,7 @@ from parce_bench.interfaces import Plan
 from parce_bench.planners.base import SamplingPlanner
 from parce_bench.planners.dynamics_fit import (
     DRIVING_DATA_VERSION,
+    MIN_FIT_TRANSITIONS,
     DynamicsFit,
     collect_driving_data,
     fit_dynamics,
@@ -78,6 +79,16 @@ class NavigationConfig:
     def __post_init__(self) -> None:
         if self.first_trial < 0:
             raise ConfigError(f"navigation.first_trial must be ≥ 0, got {self.first_trial}.")
+        if self.fit_steps < MIN_FIT_TRANSITIONS:
+            raise ConfigError(
+                f"navigation.fit_steps must be ≥ {MIN_FIT_TRANSITIONS} (transitions the dynamics "
+                f"fit needs), got {self.fit_steps}."
+            )
+        if self.gif_frames < 1:
+            raise ConfigError(
+                f"navigation.gif_frames must be ≥ 1 (or navigation.gif=false), got "
+                f"{self.gif_frames}."
+            )
         for name in ("threshold_share", "overall_share", "regional_share"):
             share = getattr(self, name)
             if share is not None and not 0.0 < share < 1.0:

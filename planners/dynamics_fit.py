@@ -18,6 +18,8 @@ from .dynamics import Dynamics
 
 #: Bump when :func:`collect_driving_data` changes, so cached fits are rebuilt.
 DRIVING_DATA_VERSION = 2
+#: Fewer transitions than this give no meaningful least-squares gain.
+MIN_FIT_TRANSITIONS = 10
 
 
 @dataclass
@@ -35,8 +37,10 @@ class DrivingData:
                 f"DrivingData needs states (T, 5), commands (T, 2), next_states (T, 5); got "
                 f"{self.states.shape}, {self.commands.shape}, {self.next_states.shape}."
             )
-        if t < 10:
-            raise ValueError(f"DrivingData has {t} transitions; fitting needs at least 10.")
+        if t < MIN_FIT_TRANSITIONS:
+            raise ValueError(
+                f"DrivingData has {t} transitions; fitting needs at least {MIN_FIT_TRANSITIONS}."
+            )
 
 
 @dataclass

@@ -110,6 +110,9 @@ def test_bad_config_value_is_one_clear_line(tmp_path):
     result = run_cli("task=list", "torch_threads=0", cwd=tmp_path)
     assert result.returncode == 2 and "torch_threads must be" in result.stderr
     assert "Traceback" not in result.stderr
+    negative_seed = run_cli("task=list", "seed=-1", cwd=tmp_path)
+    assert negative_seed.returncode == 2 and "seed must be in [0, 2**32)" in negative_seed.stderr
+    assert "Traceback" not in negative_seed.stderr
 
 
 def test_joblib_sweep_runs_every_job(tmp_path):

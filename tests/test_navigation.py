@@ -210,6 +210,10 @@ def test_non_probabilistic_scores_get_thresholds_calibrated_on_holdout_id(models
     assert thresholds(planner, parts, NavigationConfig())["overall"] == 0.8
     fixed = planners.create("trajectory_both", regional_threshold=0.3)
     assert thresholds(fixed, parts, NavigationConfig())["regional_source"] == "configured"
+    # a non-probabilistic score may sit anywhere on the real line, its threshold too
+    parts["estimator"] = energy
+    anywhere = planners.create("trajectory_both", overall_threshold=-7.5)
+    assert thresholds(anywhere, parts, NavigationConfig())["overall"] == -7.5
 
 
 def test_probabilistic_scores_calibrated_at_a_share_when_asked(models, quick_dataset):
@@ -239,6 +243,13 @@ def test_probabilistic_scores_calibrated_at_a_share_when_asked(models, quick_dat
     assert only_map["overall"] == 0.8 and only_map["overall_source"] == "probabilistic"
     gated = planners.create("trajectory_both", overall_threshold=0.65)
     assert thresholds(gated, parts, NavigationConfig(overall_share=0.9))["overall"] == 0.65
+    # a probability is never above 1: such a gate would flag every frame
+    beyond = planners.create("trajectory_both", overall_threshold=1.5)
+    with pytest.raises(ConfigError, match="overall_threshold=1.5 lies outside"):
+        thresholds(beyond, parts, NavigationConfig())
+    for bad in ({"fit_steps": 0}, {"gif_frames": 0}):
+        with pytest.raises(ConfigError, match=f"navigation.{next(iter(bad))} must be ≥"):
+            NavigationConfig(**bad)
     with pytest.raises(ConfigError, match="overall_share must lie in"):
         NavigationConfig(overall_share=1.0)
     # a constant score needs no fit, so no holdout data was loaded to calibrate it on

@@ -92,6 +92,8 @@ def make_context(cfg: DictConfig) -> RunContext:
     if int(threads) < 1:
         raise ConfigError(f"torch_threads must be ≥ 1, got {threads}.")
     torch.set_num_threads(int(threads))
+    if not 0 <= int(cfg.seed) < 2**32:  # numpy's and torch's seed range
+        raise ConfigError(f"seed must be in [0, 2**32), got {cfg.seed}.")
     seed_everything(int(cfg.seed))
     return RunContext(output_dir=output_dir(), profile=profile, cache=ArtifactCache())
 

@@ -92,6 +92,12 @@ def thresholds(planner: Any, parts: dict[str, Any], nav: NavigationConfig) -> di
     ):
         forced_share = nav.overall_share if kind == "overall" else nav.regional_share
         if configured is not None:
+            probabilistic = nav.oracle or (plugin is not None and plugin.probabilistic)
+            if used and probabilistic and not 0.0 <= configured <= 1.0:
+                raise ConfigError(
+                    f"planner.{kind}_threshold={configured:g} lies outside [0, 1], but the "
+                    f"{kind} competency it is compared with is a probability."
+                )
             out[kind], out[f"{kind}_source"] = float(configured), "configured"
         elif (
             nav.oracle
