@@ -137,6 +137,7 @@ class LunarNavEnv(gym.Env):
         self._unfamiliar: np.ndarray | None = None
         self._steps = 0
         self._waypoint = 0
+        self._distance: float | None = None  # to the current waypoint; None until reset()
 
     # --- gymnasium API ----------------------------------------------------------------------
     def reset(
@@ -161,6 +162,8 @@ class LunarNavEnv(gym.Env):
     def step(
         self, action: np.ndarray
     ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        if self._distance is None:
+            raise gym.error.ResetNeeded("Call env.reset() before env.step().")
         action = np.asarray(action, dtype=np.float64).reshape(-1)
         if action.shape != (2,) or not np.all(np.isfinite(action)):
             raise ValueError(f"action must be two finite numbers (v, ω), got {action!r}.")

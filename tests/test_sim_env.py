@@ -89,6 +89,8 @@ def test_camera_every_renders_only_when_asked():
     env = sim.make_env("astro1", camera_every=3, **SMALL)
     with pytest.raises(RuntimeError, match="call reset"):
         _ = env.unfamiliar_mask
+    with pytest.raises(gym.error.ResetNeeded, match="Call env.reset"):
+        env.step((0.5, 0.0))
     env.reset(seed=0)
     fresh = [env.step((0.5, 0.0))[4]["frame_fresh"] for _ in range(6)]
     assert fresh == [False, False, True, False, False, True]
