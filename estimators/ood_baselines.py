@@ -103,11 +103,7 @@ class PytorchOODEstimator(OverallEstimator):
                     ]
                 )
             self.fit_labels_ = torch.from_numpy(split.labels)
-            self._check_representation(self.fit_inputs_)
         self._build()
-
-    def _check_representation(self, inputs: torch.Tensor) -> None:
-        """Refuse parameters the fitting representation ``(N, D)`` cannot support."""
 
     def _build(self) -> None:
         # a private attribute (no trailing _): rebuilt from the saved state, never saved itself
@@ -288,15 +284,13 @@ class ViMEstimator(PytorchOODEstimator):
     inputs: ClassVar[str] = "features"
     precise: ClassVar[bool] = True
 
-    def _check_representation(self, inputs: torch.Tensor) -> None:
-        width = inputs.shape[1]
+    def make_detector(self, models: PerceptionModels) -> Detector:
+        head = models.classifier.head
+        width = head.weight.shape[1]  # pytorch-ood would shrink d with only a log warning
         _require(
             self.params.d < width,
             f"vim's d = {self.params.d} must be below the feature width {width}.",
         )
-
-    def make_detector(self, models: PerceptionModels) -> Detector:
-        head = models.classifier.head
         return ViM(None, d=self.params.d, w=head.weight, b=head.bias)
 
 

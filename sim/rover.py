@@ -151,9 +151,9 @@ class Rover:
         """``[x, y, θ, v, ω]``: position, heading, forward speed and yaw rate."""
         position, orientation = self._read_pose(self.body)
         linear, angular = self._read_velocity(self.body)
-        # Row-major 3×3 rotation: forward is column 0 (m[0], m[3], m[6]), up column 2. Plain
-        # floats again; numpy's atan2 and dot may differ in the last float64 bit, never in
-        # the float32 state (300,000 random poses each, and five trials' digests, compared).
+        # Row-major 3×3 rotation: forward is column 0 (m[0], m[3], m[6]), up column 2. In
+        # plain floats, atan2 and the dot products may differ from numpy's in the last float64
+        # bit, never in the float32 state (300,000 random poses each, and trial digests, compared).
         m = p.getMatrixFromQuaternion(orientation)
         heading = math.atan2(m[3], m[0])
         speed = linear[0] * m[0] + linear[1] * m[3] + linear[2] * m[6]
