@@ -87,14 +87,8 @@ def fit_cached(
 
 def load_splits_for(cfg: DictConfig, ctx: RunContext) -> dict[str, ImageSet]:
     """The run's dataset (``seed``, ``data_dir``, ``data_labels``; built on first use)."""
-    try:
-        from parce_bench.datasets import dataset_from_config
-    except ImportError as error:
-        from parce_bench.tasks import NotBuiltError
+    from parce_bench.datasets import dataset_from_config
 
-        raise NotBuiltError(
-            f"The dataset module is missing ({error}); it comes with the simulator (issue #3)."
-        ) from error
     return dataset_from_config(cfg, ctx.profile, ctx.cache)
 
 

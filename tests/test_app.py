@@ -110,9 +110,14 @@ def test_bad_config_value_is_one_clear_line(tmp_path):
     result = run_cli("task=list", "torch_threads=0", cwd=tmp_path)
     assert result.returncode == 2 and "torch_threads must be" in result.stderr
     assert "Traceback" not in result.stderr
-    negative_seed = run_cli("task=list", "seed=-1", cwd=tmp_path)
-    assert negative_seed.returncode == 2 and "seed must be in [0, 2**32)" in negative_seed.stderr
-    assert "Traceback" not in negative_seed.stderr
+    for task, value, message in [
+        ("list", "seed=-1", "seed must be ≥ 0, got -1."),
+        ("list", "seed=abc", "seed must be a whole number, got 'abc'."),
+        ("navigate", "trials=abc", "trials must be a whole number, got 'abc'."),  # no model built
+    ]:
+        bad = run_cli(f"task={task}", value, cwd=tmp_path)
+        assert bad.returncode == 2 and message in bad.stderr, (value, bad.stderr)
+        assert "Traceback" not in bad.stderr
 
 
 def test_joblib_sweep_runs_every_job(tmp_path):

@@ -47,10 +47,6 @@ USER_ERRORS = (
 )
 
 
-class NotBuiltError(RuntimeError):
-    """A task whose implementation has not landed yet."""
-
-
 @dataclass
 class RunContext:
     """What every task gets besides the config."""
@@ -83,18 +79,34 @@ def seed_everything(seed: int) -> None:
     torch.manual_seed(seed)
 
 
+def integer_setting(cfg: DictConfig, key: str, minimum: int) -> int | None:
+    """The top-level setting ``cfg[key]`` as an int ≥ ``minimum``; None if unset.
+
+    These keys have no schema (``config.yaml`` sets them to null or a number), so a value
+    like ``trials=abc`` or ``seed=1.5`` reaches the code as a string or float: refuse it
+    here with the key's name instead of failing later inside ``int()`` or numpy.
+    """
+    value = cfg.get(key)
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(f"{key} must be a whole number, got {value!r}.")
+    if value < minimum:
+        raise ConfigError(f"{key} must be ≥ {minimum}, got {value}.")
+    return value
+
+
 def make_context(cfg: DictConfig) -> RunContext:
     profile = to_dataclass(cfg.profile, ProfileConfig, "profile")
-    threads = cfg.get("torch_threads")
+    threads = integer_setting(cfg, "torch_threads", minimum=1)
     if threads is None:
         # sweep jobs run one per core: more threads per job would only oversubscribe the cores
         threads = 1 if in_sweep() else min(2, os.cpu_count() or 1)
-    if int(threads) < 1:
-        raise ConfigError(f"torch_threads must be ≥ 1, got {threads}.")
-    torch.set_num_threads(int(threads))
-    if not 0 <= int(cfg.seed) < 2**32:  # numpy's and torch's seed range
-        raise ConfigError(f"seed must be in [0, 2**32), got {cfg.seed}.")
-    seed_everything(int(cfg.seed))
+    torch.set_num_threads(threads)
+    seed = integer_setting(cfg, "seed", minimum=0)
+    if seed is None or seed >= 2**32:  # numpy's and torch's seed range
+        raise ConfigError(f"seed must be a whole number in [0, 2**32), got {seed}.")
+    seed_everything(seed)
     return RunContext(output_dir=output_dir(), profile=profile, cache=ArtifactCache())
 
 
@@ -130,6 +142,6 @@ def run_task(cfg: DictConfig) -> object:
         if name in RESULT_TASKS:
             update_results(ctx.output_dir, {"status": "complete"}, cfg)
         return outcome
-    except (*USER_ERRORS, NotBuiltError) as error:
+    except USER_ERRORS as error:
         print(f"parce_bench: error: {error}", file=sys.stderr)
         raise SystemExit(2) from error

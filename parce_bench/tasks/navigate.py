@@ -39,6 +39,7 @@ from parce_bench.registry import estimators, mappers, planners
 from parce_bench.results import read_results, update_results
 from parce_bench.sim import make_env, scenarios_from_config
 from parce_bench.sim.env import sim_config
+from parce_bench.tasks import integer_setting
 
 log = logging.getLogger("parce_bench")
 
@@ -153,9 +154,7 @@ def run(cfg: DictConfig, ctx: Any) -> dict[str, Any]:
     planner = make_planner(cfg)
     name = planner_name(planner)
     scenarios = scenarios_from_config(cfg.get("scenario") or "all")
-    trials = int(cfg.trials) if cfg.get("trials") is not None else ctx.profile.trials
-    if trials < 1:
-        raise ConfigError(f"trials must be ≥ 1, got {trials}.")
+    trials = integer_setting(cfg, "trials", minimum=1) or ctx.profile.trials
     sim_options = {
         "image_height": ctx.profile.image_height,
         "image_width": ctx.profile.image_width,
