@@ -27,6 +27,7 @@ from parce_bench.evaluation import (
     REGIONAL_PAIRS,
     evaluate_overall,
     evaluate_regional,
+    evaluation_splits,
     metrics_table,
     seconds_per_image,
 )
@@ -75,12 +76,7 @@ def main() -> None:
     splits = load_dataset(profile, seed=args.seed, cache=cache)
     models = load_models(profile, args.seed, splits, cache)
     key = config_hash(models_config(profile, args.seed, splits))
-    test, ood = splits["test"], splits["ood"]
-    if profile.eval_images is not None:
-        test, ood = (
-            test.subset(slice(0, profile.eval_images)),
-            ood.subset(slice(0, profile.eval_images)),
-        )
+    test, ood = evaluation_splits(splits, profile.eval_images)
     frames = np.concatenate([test.images[: args.frames // 2], ood.images[: args.frames // 2]])
 
     quality: dict[str, dict] = {"estimator": {}, "mapper": {}}

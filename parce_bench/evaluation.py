@@ -82,8 +82,13 @@ def seconds_per_image(fn: Callable[[np.ndarray], np.ndarray], images: np.ndarray
     return float(np.median(times))
 
 
-def _cap(split: ImageSet, limit: int | None) -> ImageSet:
-    return split if limit is None else split.subset(slice(0, limit))
+def evaluation_splits(splits: dict[str, ImageSet], limit: int | None) -> tuple[ImageSet, ImageSet]:
+    """The test and OOD splits evaluation reads: the first ``limit`` images of each (None = all;
+    the profile's ``eval_images``)."""
+    test, ood = splits["test"], splits["ood"]
+    if limit is None:
+        return test, ood
+    return test.subset(slice(0, limit)), ood.subset(slice(0, limit))
 
 
 def evaluate_overall(

@@ -9,7 +9,7 @@ from hydra import compose, initialize_config_module
 from parce_bench.app import register_configs
 from parce_bench.cache import ArtifactCache
 from parce_bench.config import ConfigError
-from parce_bench.evaluation import compare_or_empty
+from parce_bench.evaluation import compare_or_empty, evaluation_splits
 from parce_bench.perception import prepare_perception
 from parce_bench.tasks import RunContext
 from parce_bench.tasks.evaluate import evaluate
@@ -28,6 +28,15 @@ def _check_pair(section, n=None):
         assert 0.0 <= section[key] <= 1.0
     if n is not None:
         assert section["n"] == n
+
+
+def test_evaluation_reads_the_profiles_share_of_test_and_ood(quick_dataset):
+    test, ood = evaluation_splits(quick_dataset, limit=10)  # profile.eval_images
+    assert len(test) == len(ood) == 10
+    assert np.array_equal(ood.masks, quick_dataset["ood"].masks[:10])  # the first ten, aligned
+    full_test, full_ood = evaluation_splits(quick_dataset, limit=None)
+    assert len(full_test) == len(quick_dataset["test"]) > 10
+    assert len(full_ood) == len(quick_dataset["ood"])
 
 
 def test_evaluate_writes_the_design_schema(tmp_path, quick_dataset, quick_profile, models):

@@ -18,6 +18,7 @@ from parce_bench.evaluation import (
     EvaluationConfig,
     evaluate_overall,
     evaluate_regional,
+    evaluation_splits,
     metrics_table,
 )
 from parce_bench.evaluation_plots import plot_distributions, plot_examples
@@ -31,10 +32,7 @@ EXAMPLE_FRAMES = 4
 
 def evaluate(cfg: DictConfig, ctx: RunContext, perception: Perception) -> dict[str, Any]:
     """Evaluate ``perception``'s estimator and mapper; write results, tables and plots."""
-    limit = ctx.profile.eval_images
-    test, ood = perception.splits["test"], perception.splits["ood"]
-    if limit is not None:
-        test, ood = test.subset(slice(0, limit)), ood.subset(slice(0, limit))
+    test, ood = evaluation_splits(perception.splits, ctx.profile.eval_images)
     config = EvaluationConfig()
     overall, overall_groups = evaluate_overall(
         perception.estimator, perception.models.classifier, test, ood, config
