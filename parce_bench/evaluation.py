@@ -108,13 +108,7 @@ def evaluate_overall(
         "misclassified": id_scores[~correct],
         "ood": batched(estimator.score, ood.images, config.batch_size),
     }
-    section: dict[str, Any] = {
-        pair: compare_or_empty(groups[a], groups[b]) for pair, (a, b) in OVERALL_PAIRS.items()
-    }
-    timed = np.concatenate([test.images, ood.images])[: config.timing_images]
-    section["seconds_per_image"] = seconds_per_image(estimator.score, timed)
-    section["threads"] = torch.get_num_threads()
-    section["learned"] = estimator.learned_scalars()
+    section = _section(estimator, estimator.score, groups, OVERALL_PAIRS, test, ood, config)
     section["accuracy"] = float(correct.mean())
     section["misclassified"] = int((~correct).sum())
     return section, groups
@@ -137,14 +131,28 @@ def evaluate_regional(
         "familiar": ood_maps[~ood.masks],
         "unfamiliar": ood_maps[ood.masks],
     }
+    section = _section(mapper, mapper.map, groups, REGIONAL_PAIRS, test, ood, config)
+    return section, groups, ood_maps
+
+
+def _section(
+    plugin: OverallEstimator | RegionalMapper,
+    score: Callable[[np.ndarray], np.ndarray],
+    groups: dict[str, np.ndarray],
+    pairs: dict[str, tuple[str, str]],
+    test: ImageSet,
+    ood: ImageSet,
+    config: EvaluationConfig,
+) -> dict[str, Any]:
+    """Metrics of each pair of groups, batch-1 latency of ``score``, threads, learned values."""
     section: dict[str, Any] = {
-        pair: compare_or_empty(groups[a], groups[b]) for pair, (a, b) in REGIONAL_PAIRS.items()
+        pair: compare_or_empty(groups[a], groups[b]) for pair, (a, b) in pairs.items()
     }
     timed = np.concatenate([test.images, ood.images])[: config.timing_images]
-    section["seconds_per_image"] = seconds_per_image(mapper.map, timed)
+    section["seconds_per_image"] = seconds_per_image(score, timed)
     section["threads"] = torch.get_num_threads()
-    section["learned"] = mapper.learned_scalars()
-    return section, groups, ood_maps
+    section["learned"] = plugin.learned_scalars()
+    return section
 
 
 def metrics_table(title: str, rows: dict[str, dict[str, Any]], pairs: dict[str, Any]) -> Table:
