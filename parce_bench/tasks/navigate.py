@@ -154,7 +154,9 @@ def run(cfg: DictConfig, ctx: Any) -> dict[str, Any]:
     planner = make_planner(cfg)
     name = planner_name(planner)
     scenarios = scenarios_from_config(cfg.get("scenario") or "all")
-    trials = integer_setting(cfg, "trials", minimum=1) or ctx.profile.trials
+    trials = integer_setting(cfg, "trials", minimum=1)
+    if trials is None:  # null in config.yaml: the profile decides
+        trials = ctx.profile.trials
     sim_options = {
         "image_height": ctx.profile.image_height,
         "image_width": ctx.profile.image_width,
