@@ -13,6 +13,7 @@ trials already there (same planner, scenario, seed and setup key), so a killed s
 from __future__ import annotations
 
 import json
+import os
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass, field
@@ -366,8 +367,25 @@ class TrialLog:
 
     def append(self, trial: TrialResult) -> None:
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        with open(self.path, "a") as handle:
-            handle.write(json.dumps(asdict(trial)) + "\n")
+        with open(self.path, "a+b") as handle:
+            size = handle.seek(0, os.SEEK_END)
+            if size > 0:
+                # a killed run can leave its last line without the newline: the next trial
+                # must not join that line (and be lost with it when read)
+                handle.seek(size - 1)
+                if handle.read(1) != b"\n":
+                    handle.write(b"\n")
+            handle.write((json.dumps(asdict(trial)) + "\n").encode())
+
+    def latest(self, key: str, planner: str, wanted: list[tuple[str, int]]) -> list[TrialResult]:
+        """The logged trials of one setup (``key``, ``planner``) for the (scenario, seed) pairs
+        ``wanted``, in that order, one per pair: the last one logged, so a rerun without
+        ``resume`` replaces the earlier trial instead of counting twice."""
+        chosen: dict[tuple[str, int], TrialResult] = {}
+        for trial in self.read():
+            if trial.key == key and trial.planner == planner:
+                chosen[(trial.scenario, trial.seed)] = trial
+        return [chosen[pair] for pair in wanted if pair in chosen]
 
 
 # --- dynamics fit ----------------------------------------------------------------------------

@@ -115,6 +115,12 @@ def test_summary_schema_rates_and_tables(tmp_path):
     with open(log.path, "a") as handle:
         handle.write('{"planner": "cut sh')  # a line a killed run left half written
     assert log.read() == trials
+    log.append(trials[0])  # the next run's first trial must not join the cut line
+    assert log.read() == [*trials, trials[0]]
+    rerun = _fake("baseline", "astro1", 0, "timeout", False)  # the same pair logged again
+    log.append(rerun)
+    wanted = [("astro1", 0), ("ladder1", 0), ("astro1", 5)]
+    assert log.latest("k", "baseline", wanted) == [rerun, trials[2]]
 
 
 def _navigate(folder, *overrides):
@@ -163,6 +169,8 @@ def test_task_navigate_writes_results_tables_plots_and_resumes(tmp_path):
     assert shifted.returncode == 0, shifted.stderr[-2000:]
     trials = [json.loads(line) for line in (run / "trials.jsonl").read_text().splitlines()]
     assert [t["seed"] for t in trials] == [0, 1, 2]
+    section = json.loads((run / "results.json").read_text())["navigation"]["trajectory_both"]
+    assert section["trials"] == 2  # seeds 1 and 2: this run's trials, not the whole log
 
 
 def test_bad_navigation_option_is_a_clear_error(tmp_path):

@@ -189,19 +189,18 @@ def run(cfg: DictConfig, ctx: Any) -> dict[str, Any]:
     )
 
     trial_log = TrialLog(ctx.output_dir)
-    done = {
-        (t.scenario, t.seed) for t in trial_log.read() if t.key == setup_key and t.planner == name
-    }
-    if not nav.resume:
-        done = set()
+    seeds = [int(cfg.seed) + nav.first_trial + trial for trial in range(trials)]
+    wanted = [(scenario.name, seed) for scenario in scenarios for seed in seeds]
+    done = set()
+    if nav.resume:
+        done = {(t.scenario, t.seed) for t in trial_log.latest(setup_key, name, wanted)}
     frames: list | None = [] if nav.gif else None
     progress = tqdm(total=len(scenarios) * trials, desc=f"navigate {name}", unit="trial")
     for index, scenario in enumerate(scenarios):
         env = make_env(scenario, camera_every=NO_AUTOMATIC_FRAMES, **sim_options)
         sim = env.unwrapped
         attach(planner, sim, parts, used, nav.oracle, dynamics_fit)
-        for trial in range(trials):
-            seed = int(cfg.seed) + nav.first_trial + trial
+        for trial, seed in enumerate(seeds):
             if (scenario.name, seed) in done:
                 progress.update()
                 continue
@@ -225,8 +224,7 @@ def run(cfg: DictConfig, ctx: Any) -> dict[str, Any]:
         env.close()
     progress.close()
 
-    mine = [t for t in trial_log.read() if t.key == setup_key and t.planner == name]
-    mine = [t for t in mine if t.scenario in {s.name for s in scenarios}]
+    mine = trial_log.latest(setup_key, name, wanted)  # this run's trials, not the whole log
     entry = navigation_section(mine)[name]
     wall = sum(t.wall_seconds for t in mine)
     entry.update(
