@@ -23,11 +23,14 @@ class UnknownNameError(KeyError):
         return str(self.args[0])
 
 
-def unknown_name_message(kind: str, name: str, known: list[str]) -> str:
+def unknown_name_message(kind: str, name: object, known: list[str]) -> str:
     """The one wording used for every unknown name (registry, Hydra override, sweep)."""
+    listing = f"Known {kind}s: {', '.join(known) or '(none)'}."
+    if not isinstance(name, str):  # e.g. None from an unset config value; difflib needs a str
+        return f"The {kind} name must be a string, got {name!r}. {listing}"
     close = difflib.get_close_matches(name, known, n=1, cutoff=0.5)
     hint = f" Did you mean '{close[0]}'?" if close else ""
-    return f"Unknown {kind} '{name}'.{hint} Known {kind}s: {', '.join(known) or '(none)'}."
+    return f"Unknown {kind} '{name}'.{hint} {listing}"
 
 
 class Registry:
@@ -58,6 +61,8 @@ class Registry:
 
     def get(self, name: str) -> type:
         """The plugin class registered as ``name``; a clear error for unknown names."""
+        if not isinstance(name, str):  # checked first: an unhashable name fails the dict lookups
+            raise UnknownNameError(unknown_name_message(self.kind, name, self.names()))
         if name in self._extra:
             return self._extra[name]
         if name in self._loaded:
@@ -80,10 +85,6 @@ class Registry:
         self._check(name, cls)
         self._extra[name] = cls
         return cls
-
-    def unregister(self, name: str) -> None:
-        """Remove a class registered with :meth:`register`."""
-        self._extra.pop(name, None)
 
     def create(self, name: str, **params):
         """Instantiate the plugin ``name`` with the given parameters."""

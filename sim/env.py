@@ -107,7 +107,8 @@ class LunarNavEnv(gym.Env):
         render_mode: str | None = None,
     ) -> None:
         self.config = config or SimConfig()
-        self.scenario = load_scenario(scenario) if isinstance(scenario, str) else scenario
+        # anything but a Scenario is looked up by name: None or a dict gets the known names
+        self.scenario = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
         self.scenario.validate()
         self.camera = camera or CameraModel(
             width=self.config.image_width, height=self.config.image_height
@@ -138,11 +139,13 @@ class LunarNavEnv(gym.Env):
         self._steps = 0
         self._waypoint = 0
         self._distance: float | None = None  # to the current waypoint; None until reset()
+        self._closed = False
 
     # --- gymnasium API ----------------------------------------------------------------------
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        self._check_open()
         super().reset(seed=seed)
         x, y, heading_deg = self.scenario.start
         x += self.np_random.uniform(-1, 1) * self.config.start_jitter_m
@@ -162,12 +165,16 @@ class LunarNavEnv(gym.Env):
     def step(
         self, action: np.ndarray
     ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        self._check_open()
         if self._distance is None:
             raise gym.error.ResetNeeded("Call env.reset() before env.step().")
-        action = np.asarray(action, dtype=np.float64).reshape(-1)
-        if action.shape != (2,) or not np.all(np.isfinite(action)):
+        try:
+            values = np.asarray(action, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError):  # a string, a dict, ...: numpy's message names no fix
+            values = None
+        if values is None or values.shape != (2,) or not np.all(np.isfinite(values)):
             raise ValueError(f"action must be two finite numbers (v, ω), got {action!r}.")
-        v, omega = np.clip(action, ACTION_LOW, ACTION_HIGH)
+        v, omega = np.clip(values, ACTION_LOW, ACTION_HIGH)
         self.rover.drive(float(v), float(omega))
         collision = False
         for _ in range(self._substeps):
@@ -202,7 +209,15 @@ class LunarNavEnv(gym.Env):
         return None if self._frame is None else self._frame.rgb.copy()
 
     def close(self) -> None:
+        self._closed = True
         self.world.close()
+
+    def _check_open(self) -> None:
+        # The rover keeps the disconnected client: PyBullet's own error would name no fix.
+        if self._closed:
+            raise gym.error.ClosedEnvironmentError(
+                "the env is closed; create a new one with make_env(...)."
+            )
 
     # --- extras -----------------------------------------------------------------------------
     @property
@@ -211,6 +226,7 @@ class LunarNavEnv(gym.Env):
 
     def render_camera(self) -> Frame:
         """Render the mast camera now; the observation carries this frame from now on."""
+        self._check_open()
         position, rotation = self.rover.pose()
         self._frame = self.world.render(self.camera, position, rotation)
         # once per frame, not once per control step (the info of every step carries it)

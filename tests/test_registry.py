@@ -1,4 +1,8 @@
+import functools
+import importlib
+import tomllib
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -7,15 +11,28 @@ import torch
 from parce_bench.interfaces import OverallEstimator
 from parce_bench.registry import REGISTRIES, Registry, UnknownNameError, estimators, mappers
 
+ROOT = Path(__file__).resolve().parents[1]
 
-def test_builtins_come_from_entry_points():
-    eps = {
-        ep.name
-        for ep in __import__("importlib.metadata").metadata.entry_points(
-            group="parce_bench.estimators"
-        )
-    }
-    assert set(estimators.names()) == eps
+
+def _class_at(target: str) -> type:
+    module, _, attr = target.partition(":")
+    return functools.reduce(getattr, attr.split("."), importlib.import_module(module))
+
+
+def test_builtins_are_registered_as_pyproject_declares():
+    # pyproject.toml, not the installed metadata the registry reads: a stale install fails
+    declared = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["entry-points"]
+    groups = {group for group in declared if group.startswith("parce_bench.")}
+    assert groups == {registry.group for registry in REGISTRIES.values()}
+    for kind, registry in REGISTRIES.items():
+        table = declared[registry.group]
+        assert table, kind
+        for name, target in table.items():
+            assert registry.get(name) is _class_at(target), (kind, name)
+        # installed third-party plugins may add names, but no undeclared built-in may
+        extra = set(registry.names()) - set(table)
+        builtin = {n for n in extra if registry.get(n).__module__.startswith("parce_bench.")}
+        assert not builtin, (kind, builtin)
     assert "none" in estimators.names() and "none" in mappers.names()
 
 
@@ -25,6 +42,12 @@ def test_unknown_name_lists_known_and_closest():
     message = str(error.value)
     assert "Did you mean 'none'" in message
     assert "Known estimators:" in message and "none" in message
+
+
+@pytest.mark.parametrize("name", [None, 5, ["knn"]])
+def test_a_name_that_is_not_a_string_lists_the_known_names(name):
+    with pytest.raises(UnknownNameError, match=r"name must be a string.*knn, mahal"):
+        estimators.get(name)
 
 
 def test_every_registered_plugin_loads_and_subclasses_its_interface():

@@ -126,14 +126,18 @@ def test_collision_with_an_astronaut_is_reported_and_episode_goes_on():
     )
     env = sim.make_env(scenario, camera_every=1000, **SMALL)
     env.reset(seed=0)
-    flags = []
+    flags, xs = [], []
     for _ in range(60):
-        _, _, terminated, truncated, info = env.step((0.6, 0.0))
+        observation, _, terminated, truncated, info = env.step((0.6, 0.0))
         flags.append(info["collision"])
+        xs.append(float(observation["state"][0]))
         assert not terminated and not truncated
     first = flags.index(True)
-    # The astronaut's near side is ~2.3 m ahead, the Husky's bumper 0.5 m ahead of its centre.
-    assert 2.0 < 0.6 * 0.1 * first + 0.5 < 3.2 and not any(flags[: first - 1])
+    # The astronaut's near side is ~2.3 m ahead, the Husky's bumper 0.5 m ahead of its centre:
+    # the first report comes when the bumper reaches it, not earlier or later.
+    assert 2.0 < xs[first] + env.rover_length / 2 < 2.6
+    # Pushing on, the rover stays against the astronaut: every later step reports the contact.
+    assert all(flags[first:]) and max(xs[first:]) - min(xs[first:]) < 0.05
     env.close()
 
 
@@ -272,6 +276,9 @@ def test_the_mast_camera_never_sees_the_rover_itself():
 def test_bad_input_gets_clear_errors():
     with pytest.raises(ConfigError, match="Unknown scenario 'astro3'.*astro1"):
         sim.make_env("astro3")
+    for neither in (None, {"name": "astro1"}):
+        with pytest.raises(ConfigError, match="scenario name must be a string.*astro1, astro2"):
+            sim.make_env(neither)
     with pytest.raises(ValueError, match="too small to render"):
         sim.make_env("astro1", image_height=8, image_width=8)
     with pytest.raises(ConfigError, match="waypoint 0 .* inside the astronaut"):
@@ -296,6 +303,20 @@ def test_bad_input_gets_clear_errors():
                 "obstacles": [{"kind": "robot", "x": 1, "y": 1}],
             }
         )
+
+
+def test_bad_actions_and_a_closed_env_get_clear_errors():
+    env = sim.make_env("astro1", camera_every=1000, **SMALL)
+    env.reset(seed=0)
+    for action in ("fast", {"v": 0.5}, None, (0.5,), (0.5, np.nan), [[0.5], [0.0, 1.0]]):
+        with pytest.raises(ValueError, match=r"action must be two finite numbers \(v, ω\)"):
+            env.step(action)
+    env.step(np.array([0.5, 0.0], dtype=np.float32))  # the bad ones left the env usable
+    env.close()
+    for use in (lambda: env.step((0.5, 0.0)), env.reset, env.render_camera):
+        with pytest.raises(gym.error.ClosedEnvironmentError, match="a new one with make_env"):
+            use()
+    env.close()  # closing twice is fine
 
 
 def test_hydra_scenario_group_composes_to_scenarios():
