@@ -12,12 +12,12 @@ import dataclasses
 import hashlib
 import logging
 import sys
-from importlib import resources
 
 import hydra
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
+from parce_bench.config import preset_names
 from parce_bench.registry import REGISTRIES, unknown_name_message
 
 log = logging.getLogger("parce_bench")
@@ -42,14 +42,6 @@ def job_dir_name(overrides: str) -> str:
 # conf/config.yaml names each sweep job's folder through this resolver; registered on import,
 # so every launcher process (joblib workers included) has it.
 OmegaConf.register_new_resolver("parce_job_dir", job_dir_name, replace=True)
-
-
-def preset_names(group: str) -> list[str]:
-    """Names of the YAML presets shipped in ``conf/<group>/``."""
-    folder = resources.files("parce_bench.conf") / group
-    if not folder.is_dir():
-        return []
-    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".yaml"))
 
 
 def known_names(group: str) -> list[str]:

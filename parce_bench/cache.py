@@ -30,6 +30,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from parce_bench.config import ConfigError
+
 MANIFEST = "manifest.json"
 
 
@@ -40,7 +42,17 @@ class CorruptArtifactError(RuntimeError):
 def cache_root() -> Path:
     """The cache root: ``$PARCE_BENCH_CACHE`` or ``~/.cache/parce_bench``."""
     env = os.environ.get("PARCE_BENCH_CACHE")
-    return Path(env).expanduser() if env else Path.home() / ".cache" / "parce_bench"
+    if not env:
+        return Path.home() / ".cache" / "parce_bench"
+    root = Path(env).expanduser()
+    # refused now with the variable's name, not later by mkdir as a bare NotADirectoryError
+    existing = next(p for p in (root, *root.parents) if p.exists())
+    if not existing.is_dir():
+        raise ConfigError(
+            f"PARCE_BENCH_CACHE={env} cannot be the cache folder: {existing} is a file. "
+            "Point PARCE_BENCH_CACHE at a folder (created if missing) or unset it."
+        )
+    return root
 
 
 def config_hash(config: Mapping[str, Any]) -> str:
@@ -159,14 +171,19 @@ class ArtifactCache:
             raise CorruptArtifactError(f"{folder} has no manifest (a partial artifact).")
         try:
             manifest = json.loads(manifest_path.read_text())
-            files = manifest["files"]
-        except (ValueError, KeyError) as error:
-            raise CorruptArtifactError(f"{manifest_path} is unreadable: {error}") from error
-        for name, expected in files.items():
+            # valid JSON of another shape (a list, "files" not a mapping) is corrupt too
+            files = {
+                name: (entry["size"], entry["sha256"]) for name, entry in manifest["files"].items()
+            }
+        except (ValueError, KeyError, TypeError, AttributeError) as error:
+            raise CorruptArtifactError(
+                f"{manifest_path} is unreadable or malformed: {type(error).__name__}: {error}"
+            ) from error
+        for name, (size, sha256) in files.items():
             file = folder / name
             if not file.is_file():
                 raise CorruptArtifactError(f"{file} is missing.")
-            if file.stat().st_size != expected["size"] or file_sha256(file) != expected["sha256"]:
+            if file.stat().st_size != size or file_sha256(file) != sha256:
                 raise CorruptArtifactError(f"{file} does not match its checksum (altered or cut).")
 
     def manifest(self, folder: Path) -> dict[str, Any]:

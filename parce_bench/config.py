@@ -8,9 +8,14 @@ key, the value and what is allowed (never a stack trace from deep inside a task)
 from __future__ import annotations
 
 import dataclasses
+import math
+import numbers
+import typing
 from dataclasses import dataclass
+from importlib import resources
 from typing import Any, TypeVar
 
+import numpy as np
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
@@ -19,6 +24,48 @@ from parce_bench.models import check_image_size
 
 class ConfigError(ValueError):
     """A config value is missing, of the wrong type, or out of range."""
+
+
+def preset_names(group: str) -> list[str]:
+    """Names of the YAML presets shipped in ``conf/<group>/``."""
+    folder = resources.files("parce_bench.conf") / group
+    if not folder.is_dir():
+        return []
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".yaml"))
+
+
+def check_field_types(cls: type, values: dict[str, Any], prefix: str) -> None:
+    """Refuse values whose type does not match the field's annotation in the dataclass ``cls``.
+
+    ``int`` fields take whole numbers (not ``True``/``False``), ``float`` fields numbers,
+    ``bool`` fields booleans, ``str`` fields strings, ``X | None`` also None (a TypeError
+    otherwise); a NaN or infinite float is a ValueError. Fields of other types (lists,
+    tuples, ...) are left to the dataclass's own checks. Messages read
+    ``f"{prefix}{field} must be ..."``. Hydra's schema checks the types of config nodes;
+    this does the same for dataclasses built in Python.
+    """
+    hints = typing.get_type_hints(cls)
+    for key, value in values.items():
+        kinds = typing.get_args(hints[key]) or (hints[key],)
+        if value is None and type(None) in kinds:
+            continue
+        if bool in kinds:
+            ok, wanted = isinstance(value, bool | np.bool_), "True or False"
+        elif int in kinds:
+            ok = isinstance(value, numbers.Integral) and not isinstance(value, bool | np.bool_)
+            wanted = "a whole number"
+        elif float in kinds:
+            ok = isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_)
+            if ok and not math.isfinite(value):  # a number, but no usable one
+                raise ValueError(f"{prefix}{key} must be a finite number, got {value}.")
+            wanted = "a number"
+        elif str in kinds:
+            ok, wanted = isinstance(value, str), "a string"
+        else:
+            continue
+        if not ok:
+            none = " (or None)" if type(None) in kinds else ""
+            raise TypeError(f"{prefix}{key} must be {wanted}{none}, got {value!r}.")
 
 
 @dataclass
@@ -44,16 +91,18 @@ class ProfileConfig:
             classifier stopped at 15 instead of 19 epochs), and a cached model must not
             depend on whether a run or a one-thread sweep job happened to build it.
         trials: navigation trials per scenario.
-        eval_images: cap on test/OOD images used by evaluation (None = all).
+        eval_images: cap (≥ 1) on test/OOD images used by evaluation (None = all).
     """
 
+    # The defaults are conf/profile/default.yaml's values (tests check it): they fill in the
+    # keys a profile leaves out, so ProfileConfig() and profile=default are one profile.
     name: str = "default"
     image_height: int = 96
     image_width: int = 128
     id_images: int = 4000
     ood_images: int = 800
     epochs: int = 30
-    autoencoder_epochs: int = 30
+    autoencoder_epochs: int = 16
     inpainter_epochs: int = 10
     inpainter_free_holes: float = 0.5
     batch_size: int = 64
@@ -63,6 +112,11 @@ class ProfileConfig:
     eval_images: int | None = None
 
     def __post_init__(self) -> None:
+        values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        try:  # a float or a string would fail (or be silently used) much later
+            check_field_types(type(self), values, "profile.")
+        except (TypeError, ValueError) as error:
+            raise ConfigError(str(error)) from None
         if self.image_height < 32 or self.image_width < 32:
             raise ConfigError(
                 f"profile image size {self.image_height}×{self.image_width} is too small; "
@@ -89,6 +143,10 @@ class ProfileConfig:
             raise ConfigError(
                 "profile.inpainter_free_holes is a share of holes and must be in [0, 1], "
                 f"got {self.inpainter_free_holes}."
+            )
+        if self.eval_images is not None and self.eval_images < 1:
+            raise ConfigError(
+                f"profile.eval_images must be ≥ 1 (or null for all images), got {self.eval_images}."
             )
 
 
@@ -123,13 +181,10 @@ def to_dataclass(node: DictConfig | dict[str, Any] | None, cls: type[T], where: 
 
 def load_profile(name: str) -> ProfileConfig:
     """A shipped profile preset (``conf/profile/<name>.yaml``) as a :class:`ProfileConfig`."""
-    from importlib import resources
-
     import yaml
 
-    folder = resources.files("parce_bench.conf") / "profile"
-    path = folder / f"{name}.yaml"
+    path = resources.files("parce_bench.conf") / "profile" / f"{name}.yaml"
     if not path.is_file():
-        known = sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".yaml"))
+        known = preset_names("profile")
         raise ConfigError(f"Unknown profile '{name}'; known profiles: {', '.join(known)}.")
     return to_dataclass(yaml.safe_load(path.read_text()), ProfileConfig, f"profile {name}")

@@ -23,6 +23,9 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import numbers
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -59,6 +62,9 @@ def dataset_key(
     labels: str = "simulator",
 ) -> dict[str, Any]:
     """Exactly the config that determines the dataset (the cache key; models key on it too)."""
+    # numpy's and torch's seed range; checked here, not deep inside numpy's generator
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or not 0 <= seed < 2**32:
+        raise ConfigError(f"seed must be a whole number in [0, 2**32), got {seed!r}.")
     if labels not in LABELLINGS:
         raise ConfigError(f"data_labels must be one of {list(LABELLINGS)}, got '{labels}'.")
     common = {"labels": labels, "splits": SPLIT_FRACTIONS, "seed": seed}
@@ -206,8 +212,18 @@ def _fingerprint(folder: Path) -> str:
     return digest.hexdigest()[:16]
 
 
+@contextmanager
+def _user_image(path: Path) -> Iterator[Image.Image]:
+    """Open one of the user's images; an unreadable file is a ConfigError naming it."""
+    try:
+        with Image.open(path) as image:
+            yield image
+    except (OSError, SyntaxError) as error:  # PIL: not an image, truncated, broken chunks
+        raise ConfigError(f"Cannot read image {path}: {error}. Replace or remove it.") from error
+
+
 def _read_rgb(path: Path, profile: ProfileConfig) -> np.ndarray:
-    with Image.open(path) as image:
+    with _user_image(path) as image:
         image = image.convert("RGB").resize((profile.image_width, profile.image_height))
         return np.asarray(image, dtype=np.uint8)
 
@@ -252,7 +268,7 @@ def _read_mask(mask_root: Path, ood_root: Path, image: Path, hw: tuple[int, int]
             f"OOD_masks/ exists but has no mask for {image.name} (expected "
             f"{mask_root / relative.parent / relative.name}.png)."
         )
-    with Image.open(found) as mask:
+    with _user_image(found) as mask:
         mask = mask.convert("L").resize((hw[1], hw[0]), Image.NEAREST)
         return np.asarray(mask) > 0
 

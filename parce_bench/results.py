@@ -13,17 +13,30 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
-from parce_bench.cache import atomic_write_json
+from parce_bench.cache import CorruptArtifactError, atomic_write_json
 
 RESULTS_FILE = "results.json"
+#: What to do about a corrupt results.json (never removed for the user: it may hold results).
+FIX_HINT = "delete it, or run into a fresh folder (hydra.run.dir=<new folder>)."
 
 
 def read_results(folder: str | Path) -> dict[str, Any]:
-    """The results of a run folder ({} when it has none yet)."""
+    """The results of a run folder ({} when it has none yet).
+
+    A cut or hand-edited file raises :class:`CorruptArtifactError` naming it (as
+    :func:`parce_bench.comparison.collect_runs` does for a sweep) instead of being overwritten.
+    """
     path = Path(folder) / RESULTS_FILE
     if not path.is_file():
         return {}
-    return json.loads(path.read_text())
+    try:
+        results = json.loads(path.read_text())
+    except ValueError as error:  # JSONDecodeError, or bytes that are not UTF-8
+        raise CorruptArtifactError(f"{path} is not valid JSON ({error}); {FIX_HINT}") from error
+    if not isinstance(results, dict):
+        kind = type(results).__name__
+        raise CorruptArtifactError(f"{path} holds a JSON {kind}, not an object; {FIX_HINT}")
+    return results
 
 
 def update_results(

@@ -1,11 +1,17 @@
 """The Hydra app: composition from plugin dataclasses, task=list, unknown names, bad values."""
 
+import dataclasses
+import re
+from importlib import resources
+
 import pytest
+import yaml
 from hydra import compose, initialize_config_module
 from omegaconf import OmegaConf
 
+from parce_bench import app, config
 from parce_bench.app import MAX_JOB_DIR_BYTES, check_overrides, job_dir_name, register_configs
-from parce_bench.config import ConfigError, ProfileConfig, to_dataclass
+from parce_bench.config import ConfigError, ProfileConfig, load_profile, to_dataclass
 from parce_bench.registry import REGISTRIES
 from parce_bench.testing import run_cli
 
@@ -176,3 +182,46 @@ def test_report_on_a_folder_without_results(tmp_path):
     assert result.returncode == 2 and "No results.json" in result.stderr
     result = run_cli("task=report", cwd=tmp_path)
     assert result.returncode == 2 and "needs sweep_dir" in result.stderr
+
+
+def test_profile_defaults_are_the_default_preset():
+    """ProfileConfig's defaults fill keys a profile leaves out: they are default.yaml's."""
+    preset = yaml.safe_load(
+        (resources.files("parce_bench.conf") / "profile/default.yaml").read_text()
+    )
+    defaults = dataclasses.asdict(ProfileConfig())
+    assert {key: defaults[key] for key in preset} == preset
+    assert load_profile("default") == ProfileConfig()
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "message"),
+    [
+        ("epochs", 2.5, "profile.epochs must be a whole number, got 2.5."),
+        ("image_height", "96", "profile.image_height must be a whole number, got '96'."),
+        ("trials", True, "profile.trials must be a whole number, got True."),
+        ("inpainter_free_holes", "half", "profile.inpainter_free_holes must be a number"),
+        ("name", 3, "profile.name must be a string, got 3."),
+        ("eval_images", 0, "profile.eval_images must be ≥ 1 (or null for all images), got 0."),
+        ("eval_images", -5, "profile.eval_images must be ≥ 1 (or null for all images), got -5."),
+    ],
+)
+def test_profile_fields_are_checked_by_type_and_range(field, value, message):
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        ProfileConfig(**{field: value})
+    assert ProfileConfig(eval_images=1).eval_images == 1
+    assert ProfileConfig(inpainter_free_holes=1).inpainter_free_holes == 1
+
+
+def test_eval_images_out_of_range_on_the_command_line_is_one_clear_line(tmp_path):
+    result = run_cli("task=list", "profile=quick", "profile.eval_images=0", cwd=tmp_path)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "profile.eval_images must be ≥ 1 (or null for all images), got 0." in result.stderr
+
+
+def test_preset_names_are_listed_in_one_place():
+    assert app.preset_names is config.preset_names  # the app's checks and load_profile's
+    assert config.preset_names("profile") == ["default", "paper", "quick"]
+    assert config.preset_names("no_such_group") == []
+    with pytest.raises(ConfigError, match="known profiles: default, paper, quick."):
+        load_profile("quik")

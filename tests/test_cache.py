@@ -1,4 +1,5 @@
 import json
+import os
 
 import numpy as np
 import pytest
@@ -12,6 +13,8 @@ from parce_bench.cache import (
     load_state_dict,
     save_arrays,
 )
+from parce_bench.config import ConfigError
+from parce_bench.testing import run_cli
 
 
 def _builder(calls):
@@ -95,3 +98,32 @@ def test_pickled_weights_are_refused(tmp_path):
     torch.save({"obj": Evil()}, tmp_path / "evil.pt")
     with pytest.raises(CorruptArtifactError):
         load_state_dict(tmp_path / "evil.pt")
+
+
+@pytest.mark.parametrize(
+    "manifest",
+    [[1, 2], {"files": ["data.npz"]}, {"files": {"data.npz": "abc"}}, {"files": {"x": {}}}],
+)
+def test_manifest_of_the_wrong_shape_is_corrupt_and_rebuilt(tmp_path, manifest):
+    cache, calls = ArtifactCache(tmp_path), []
+    folder = cache.get_or_build("thing", {"a": 1}, _builder(calls))
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(CorruptArtifactError, match="manifest.json is unreadable or malformed"):
+        cache.verify(folder)
+    with pytest.warns(UserWarning, match="Rebuilding corrupt"):
+        rebuilt = cache.get_or_build("thing", {"a": 1}, _builder(calls))
+    assert len(calls) == 2
+    cache.verify(rebuilt)
+
+
+def test_cache_root_that_is_a_file_is_a_clear_error(tmp_path, monkeypatch):
+    file = tmp_path / "cache"
+    file.write_text("not a folder")
+    for root in (file, file / "below"):
+        monkeypatch.setenv("PARCE_BENCH_CACHE", str(root))
+        with pytest.raises(ConfigError, match=f"PARCE_BENCH_CACHE={root} .*{file} is a file"):
+            ArtifactCache()
+    result = run_cli("task=list", cwd=tmp_path, env={**os.environ, "PARCE_BENCH_CACHE": str(file)})
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert result.stderr.startswith(f"parce_bench: error: PARCE_BENCH_CACHE={file} cannot be")
+    assert file.read_text() == "not a folder"

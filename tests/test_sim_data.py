@@ -139,3 +139,45 @@ def test_task_data_prints_summary_and_writes_previews(tmp_path, quick_dataset):
     assert maps == {f"map_{n}.png" for n in ("astro1", "astro2", "habitat1", "ladder1", "ladder2")}
     summary = json.loads((tmp_path / "results.json").read_text())["data"]
     assert summary["splits"]["ood"]["images"] == len(quick_dataset["ood"])
+
+
+def _image_folder(root, ood_mask=True):
+    """A tiny ImageFolder-style data_dir of noise images: ID/a, OOD and OOD_masks."""
+    rng = np.random.default_rng(0)
+    for sub in ("ID/a", "OOD", "OOD_masks"):
+        (root / sub).mkdir(parents=True)
+    for i in range(3):
+        Image.fromarray(rng.integers(0, 255, (48, 64, 3), np.uint8)).save(root / f"ID/a/{i}.png")
+    Image.fromarray(rng.integers(0, 255, (48, 64, 3), np.uint8)).save(root / "OOD/o.png")
+    Image.fromarray(np.full((48, 64), 255, np.uint8)).save(root / "OOD_masks/o.png")
+    return root
+
+
+@pytest.mark.parametrize("damage", ["truncated", "not_an_image"])
+@pytest.mark.parametrize("file", ["ID/a/1.png", "OOD/o.png", "OOD_masks/o.png"])
+def test_an_unreadable_user_image_is_a_config_error_naming_it(
+    tmp_path, quick_profile, file, damage
+):
+    data_dir = _image_folder(tmp_path / "data")
+    path = data_dir / file
+    text = path.read_bytes()
+    path.write_bytes(text[: len(text) // 2] if damage == "truncated" else b"not an image")
+    cache = ArtifactCache(tmp_path / "cache")
+    with pytest.raises(ConfigError, match=f"Cannot read image {path}: .*Replace or remove it"):
+        load_dataset(quick_profile, 0, cache, data_dir=data_dir, progress=False)
+
+
+def test_task_data_with_an_unreadable_image_is_one_clear_line(tmp_path):
+    data_dir = _image_folder(tmp_path / "data")
+    (data_dir / "ID/a/1.png").write_bytes(b"not an image")
+    result = run_cli("task=data", "profile=quick", f"data_dir={data_dir}", cwd=tmp_path)
+    assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr[-2000:]
+    assert result.stderr.startswith(f"parce_bench: error: Cannot read image {data_dir}/ID/a/1.png")
+
+
+@pytest.mark.parametrize("seed", [-1, 2**32, 1.5, "3", True])
+def test_a_bad_seed_is_refused_before_building(tmp_path, quick_profile, seed):
+    cache = ArtifactCache(tmp_path)
+    with pytest.raises(ConfigError, match=r"seed must be a whole number in \[0, 2\*\*32\)"):
+        load_dataset(quick_profile, seed, cache, progress=False)
+    assert not any(tmp_path.iterdir())
