@@ -65,13 +65,9 @@ def check_images(images: np.ndarray, expected_hw: tuple[int, int] | None = None)
 def to_tensor(images: np.ndarray, expected_hw: tuple[int, int] | None = None) -> torch.Tensor:
     """Validate ``images`` and convert them to a float32 ``(B, 3, H, W)`` tensor in [0, 1]."""
     images = check_images(images, expected_hw)
-    tensor = torch.from_numpy(np.ascontiguousarray(images)).permute(0, 3, 1, 2)
+    # native byte order: torch cannot read big-endian arrays
+    native = np.ascontiguousarray(images, dtype=images.dtype.newbyteorder("="))
+    tensor = torch.from_numpy(native).permute(0, 3, 1, 2)
     if images.dtype == np.uint8:
         return tensor.float().div_(255.0)
     return tensor.float()
-
-
-def to_numpy_images(tensor: torch.Tensor) -> np.ndarray:
-    """Inverse of :func:`to_tensor`: ``(B, 3, H, W)`` in [0, 1] → uint8 ``(B, H, W, 3)``."""
-    array = tensor.detach().clamp(0, 1).mul(255).round().byte().permute(0, 2, 3, 1)
-    return array.cpu().numpy()

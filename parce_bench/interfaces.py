@@ -23,7 +23,8 @@ from typing import TYPE_CHECKING, Any, ClassVar, Self
 import numpy as np
 import torch
 
-from parce_bench.images import to_tensor
+from parce_bench.config import check_field_types
+from parce_bench.images import ImageInputError, to_tensor
 
 if TYPE_CHECKING:
     from parce_bench.camera import CameraModel
@@ -32,6 +33,11 @@ if TYPE_CHECKING:
 
 class NotFittedError(RuntimeError):
     """A plugin that needs :meth:`fit` was used before it."""
+
+
+class NonFiniteOutputError(ValueError):
+    """An estimator or mapper produced NaN or infinite competency (usually a parameter
+    outside the range where its formula is defined, e.g. a temperature near 0)."""
 
 
 @dataclass
@@ -73,17 +79,26 @@ class Plugin(ABC):  # noqa: B024 - abstract through its subclasses
     requires_fit: ClassVar[bool] = True
 
     def __init__(self, params: Any | None = None, **overrides: Any) -> None:
+        name = type(self).__name__
         if params is None:
             params = self.Params()
         elif isinstance(params, dict):
-            params = self.Params(**params)
+            params, overrides = self.Params(), {**params, **overrides}
+        elif not isinstance(params, self.Params):
+            raise TypeError(
+                f"{name} takes a {self.Params.__name__} (or a dict, or keyword arguments), "
+                f"got {type(params).__name__}."
+            )
         known = {f.name for f in dataclasses.fields(self.Params)}
         unknown = set(overrides) - known
         if unknown:
             raise TypeError(
-                f"{type(self).__name__} has no parameter(s) {sorted(unknown)}; "
-                f"its parameters are {sorted(known)}."
+                f"{name} has no parameter(s) {sorted(unknown)}; its parameters are {sorted(known)}."
             )
+        # types first: the Params' own range checks would fail on a wrong type with
+        # Python's comparison error instead of naming the parameter
+        values = {f.name: getattr(params, f.name) for f in dataclasses.fields(params)}
+        check_field_types(self.Params, {**values, **overrides}, f"{name} parameter ")
         self.params = dataclasses.replace(params, **overrides)
 
     def get_params(self) -> dict[str, Any]:
@@ -163,12 +178,21 @@ class Plugin(ABC):  # noqa: B024 - abstract through its subclasses
         """Load a plugin saved by :meth:`save`; ``models`` are the networks it was fitted on."""
         from parce_bench.cache import CorruptArtifactError
 
+        if cls.requires_fit and not isinstance(models, PerceptionModels):
+            raise TypeError(
+                f"{cls.__name__}.load(path, models): pass the PerceptionModels it was fitted "
+                f"on (got {type(models).__name__})."
+            )
+        if not Path(path).is_file():
+            raise FileNotFoundError(f"No saved plugin at {path}.")
         try:
             payload = torch.load(Path(path), map_location="cpu", weights_only=True)
         except Exception as error:
             raise CorruptArtifactError(f"Cannot read saved plugin {path}: {error}") from error
-        saved_class = payload.get("class", "")
+        saved_class = payload.get("class") if isinstance(payload, dict) else None
         expected = f"{cls.__module__}:{cls.__qualname__}"
+        if not saved_class:
+            raise CorruptArtifactError(f"{path} is not a plugin saved by Plugin.save().")
         if saved_class != expected:
             raise TypeError(f"{path} holds a {saved_class}, not a {expected}.")
         plugin = cls(**payload["params"])
@@ -204,6 +228,49 @@ def _decode(value: Any) -> Any:
     return value
 
 
+def check_fit_inputs(
+    owner: str, models: PerceptionModels, train: ImageSet, holdout: ImageSet
+) -> None:
+    """Refuse what ``fit`` cannot use: other than :class:`PerceptionModels` and two
+    :class:`~parce_bench.data.ImageSet` splits of ID images of the models' size."""
+    from parce_bench.data import ImageSet
+
+    if not isinstance(models, PerceptionModels):
+        raise TypeError(f"{owner}.fit takes PerceptionModels first, got {type(models).__name__}.")
+    for split, data in (("train", train), ("holdout", holdout)):
+        if not isinstance(data, ImageSet):
+            raise TypeError(
+                f"{owner}.fit: {split} must be an ImageSet (images, labels, class_names), "
+                f"got {type(data).__name__}."
+            )
+        if len(data) == 0:
+            raise ValueError(f"{owner}.fit: the {split} split is empty.")
+        size = tuple(data.images.shape[1:3])
+        if models.image_size is not None and size != tuple(models.image_size):
+            raise ImageInputError(
+                f"{owner}.fit: {split} images are {size[0]}×{size[1]}, but the models were "
+                f"trained on {models.image_size[0]}×{models.image_size[1]}."
+            )
+        classes = len(models.class_names) or len(data.class_names)
+        outside = (data.labels < 0) | (data.labels >= classes)
+        if outside.any():
+            raise ValueError(
+                f"{owner}.fit: {split} must hold ID images with labels 0..{classes - 1}; "
+                f"{int(outside.sum())} of {len(data)} labels are outside (OOD images are "
+                "labelled -1 and belong in no fit split)."
+            )
+
+
+def check_finite_output(owner: Plugin, values: np.ndarray, what: str) -> None:
+    """Raise :class:`NonFiniteOutputError` when ``values`` hold NaN or inf."""
+    bad = ~np.isfinite(values)
+    if bad.any():
+        raise NonFiniteOutputError(
+            f"{owner!r} gave NaN or infinite {what} ({int(bad.sum())} of {bad.size} values); "
+            "a parameter is likely outside the range where its formula is defined."
+        )
+
+
 class _ImagePlugin(Plugin):
     """Shared by estimators and mappers: fitting on models + data, validated image input."""
 
@@ -212,6 +279,7 @@ class _ImagePlugin(Plugin):
 
     def fit(self, models: PerceptionModels, train: ImageSet, holdout: ImageSet) -> Self:
         """Fit on the training and held-out ID splits; returns ``self``."""
+        check_fit_inputs(type(self).__name__, models, train, holdout)
         self.models_ = models
         self._fit(models, train, holdout)
         self.fitted_ = True
@@ -241,6 +309,7 @@ class OverallEstimator(_ImagePlugin):
                 f"{type(self).__name__}._score returned shape {scores.shape}, "
                 f"expected ({x.shape[0]},)."
             )
+        check_finite_output(self, scores, "scores")
         return scores
 
     @abstractmethod
@@ -262,6 +331,7 @@ class RegionalMapper(_ImagePlugin):
             raise RuntimeError(
                 f"{type(self).__name__}._map returned shape {maps.shape}, expected {expected}."
             )
+        check_finite_output(self, maps, "competency maps")
         return maps
 
     @abstractmethod

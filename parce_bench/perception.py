@@ -55,7 +55,11 @@ def plugin_from_config(registry: Registry, node: DictConfig | dict | None, where
             f"({', '.join(registry.names())})."
         )
     cls = registry.get(str(data.pop("name")))
-    return cls(to_dataclass(data, cls.Params, where))  # a bad value raises ConfigError there
+    params = to_dataclass(data, cls.Params, where)  # a bad value raises ConfigError there
+    try:
+        return cls(params)
+    except (TypeError, ValueError) as error:  # the plugin's checks (e.g. a NaN is no value)
+        raise ConfigError(f"Bad value in '{where}': {error}") from error
 
 
 def fit_cached(

@@ -236,12 +236,20 @@ class SamplingPlanner(Planner):
             rover_length, rover_width: the rover's footprint in metres.
         """
         p = self.params
+        name = type(self).__name__
+        if not isinstance(camera, CameraModel):
+            raise TypeError(f"{name}.setup needs camera=CameraModel(...), got {camera!r}.")
+        if not (rover_length > 0 and rover_width > 0):
+            raise ValueError(
+                f"{name}.setup: rover_length and rover_width are metres > 0, got "
+                f"{rover_length!r} and {rover_width!r}."
+            )
         super().setup(
             camera=camera,
             estimator=estimator,
             mapper=mapper,
-            overall_threshold=_pick(overall_threshold, p.overall_threshold),
-            regional_threshold=_pick(regional_threshold, p.regional_threshold),
+            overall_threshold=_pick(overall_threshold, p.overall_threshold, "overall"),
+            regional_threshold=_pick(regional_threshold, p.regional_threshold, "regional"),
             **context,
         )
         self.competency_: CompetencySource = (
@@ -291,8 +299,7 @@ class SamplingPlanner(Planner):
     def plan(self, observation: dict[str, Any], state: np.ndarray, goal: np.ndarray) -> Plan:
         if not hasattr(self, "camera_"):
             raise NotFittedError(f"Call {type(self).__name__}.setup(camera=...) before plan().")
-        state = np.asarray(state, dtype=np.float64)
-        goal = np.asarray(goal, dtype=np.float64)[:2]
+        state, goal = self._checked_inputs(observation, state, goal)
         p = self.params
         commands, _ = sample_commands(
             self.rng_,
@@ -350,6 +357,35 @@ class SamplingPlanner(Planner):
         drive_steps = min(end, round(p.cmd_time / self.dynamics_.dt))
         self.stall_.expect(state, paths[chosen, drive_steps], goal)
         return Plan(states=paths[chosen, : end + 1], commands=commands[chosen, :end], info=info)
+
+    def _checked_inputs(
+        self, observation: Any, state: Any, goal: Any
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``state (5,)`` and ``goal (2,)`` as floats, after checking all three inputs."""
+        name = type(self).__name__
+        if not isinstance(observation, dict) or "image" not in observation:
+            raise ValueError(
+                f"{name}.plan: observation must be a dict with 'image' (H, W, 3) (and, for an "
+                f"oracle, 'unfamiliar_mask' (H, W)), got {type(observation).__name__}."
+            )
+        size = (self.camera_.height, self.camera_.width)
+        for key in ("image", "unfamiliar_mask"):
+            shape = np.shape(observation.get(key, np.empty(size)))
+            if tuple(shape[:2]) != size:
+                raise ValueError(
+                    f"{name}.plan: observation['{key}'] is shaped {shape}, but the camera "
+                    f"the planner was set up with is {size[0]}×{size[1]}."
+                )
+        try:
+            state = np.asarray(state, dtype=np.float64).reshape(-1)
+            goal = np.asarray(goal, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError) as error:
+            raise ValueError(f"{name}.plan: state and goal must be numbers ({error}).") from None
+        if state.shape != (5,) or not np.isfinite(state).all():
+            raise ValueError(f"{name}.plan: state must be 5 finite [x, y, θ, v, ω], got {state}.")
+        if len(goal) < 2 or not np.isfinite(goal[:2]).all():
+            raise ValueError(f"{name}.plan: goal must be a finite (x, y), got {goal}.")
+        return state, goal[:2]
 
     def allowed_paths(
         self,
@@ -460,11 +496,19 @@ class SamplingPlanner(Planner):
         return plan
 
 
-def _pick(given: float | None, configured: float | None) -> float:
+def _pick(given: float | None, configured: float | None, kind: str) -> float:
     """The threshold handed to setup, else the configured one, else the paper's 0.8."""
-    if given is not None:
-        return float(given)
-    return float(configured) if configured is not None else PROBABILISTIC_THRESHOLD
+    chosen = given if given is not None else configured
+    if chosen is None:
+        return PROBABILISTIC_THRESHOLD
+    try:
+        value = float(chosen)
+    except (TypeError, ValueError):
+        value = float("nan")
+    if not np.isfinite(value):
+        # a NaN threshold would make every comparison False: competent everywhere
+        raise ValueError(f"The {kind} threshold must be a finite number, got {chosen!r}.")
+    return value
 
 
 class Baseline(SamplingPlanner):

@@ -208,9 +208,9 @@ def test_bad_parameters_fail_clearly():
     with pytest.raises(TypeError, match="has no parameter"):
         estimators.create("knn", neighbours=3)
     for bad_z in (float("nan"), float("inf")):
-        with pytest.raises(ValueError, match="parce needs a finite z"):
+        with pytest.raises(ValueError, match="parameter z must be a finite number"):
             ParceOverall(z=bad_z)
-        with pytest.raises(ValueError, match="parce needs a finite z"):
+        with pytest.raises(ValueError, match="parameter z must be a finite number"):
             ParceRegional(z=bad_z)
 
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from parce_bench.images import ImageInputError, check_images, to_numpy_images, to_tensor
+from parce_bench.images import ImageInputError, check_images, to_tensor
 from parce_bench.interfaces import NotFittedError
 from parce_bench.registry import estimators
 
@@ -13,7 +13,9 @@ def test_uint8_and_float_give_the_same_tensor():
     a, b = to_tensor(images), to_tensor(images.astype(np.float64) / 255)
     assert a.shape == (2, 3, 8, 10) and a.dtype == b.dtype
     assert np.allclose(a.numpy(), b.numpy(), atol=1e-6)
-    np.testing.assert_array_equal(to_numpy_images(a), images)
+    np.testing.assert_allclose(a.numpy().transpose(0, 2, 3, 1) * 255, images, atol=1e-4)
+    big_endian = to_tensor((images / 255).astype(">f4"))  # e.g. read from a foreign file
+    np.testing.assert_array_equal(big_endian.numpy(), b.numpy())
 
 
 @pytest.mark.parametrize(
@@ -69,6 +71,127 @@ def test_learned_scalars_keep_single_values_only():
         def _score(self, x):
             return x.mean(dim=(1, 2, 3))
 
-    estimator = Fitted().fit(None, None, None)
+    models, split = _tiny_models_and_split()
+    estimator = Fitted().fit(models, split, split)
     assert estimator.learned_scalars() == {"z": 0.45, "count": 3, "scale": 2.0}
     assert estimators.create("none").learned_scalars() == {}
+
+
+def _tiny_models_and_split(size=(8, 8), labels=(0, 1, 0, 1)):
+    import torch
+
+    from parce_bench.data import ImageSet
+    from parce_bench.interfaces import PerceptionModels
+
+    models = PerceptionModels(torch.nn.Identity(), class_names=["a", "b"], image_size=(8, 8))
+    images = np.zeros((len(labels), *size, 3), np.uint8)
+    return models, ImageSet(images, np.array(labels), ["a", "b"])
+
+
+@pytest.mark.parametrize(
+    ("name", "params", "message"),
+    [
+        ("knn", {"k": 2.5}, "k must be a whole number, got 2.5"),
+        ("knn", {"k": "5"}, "k must be a whole number"),
+        ("knn", {"k": True}, "k must be a whole number"),
+        ("parce", {"calibrate_z": "no"}, "calibrate_z must be True or False"),
+        ("energy", {"temperature": "1"}, "temperature must be a number"),
+        ("mc_dropout", {"samples": 2.5}, "samples must be a whole number"),
+    ],
+)
+def test_parameters_of_the_wrong_type_are_refused_by_name(name, params, message):
+    with pytest.raises(TypeError, match=message):
+        estimators.create(name, **params)
+    with pytest.raises(TypeError, match=message):  # the same as a dict
+        estimators.get(name)(params)
+
+
+@pytest.mark.parametrize(
+    ("kind", "name", "params"),
+    [
+        ("estimator", "energy", {"temperature": float("inf")}),
+        ("estimator", "odin", {"eps": float("inf")}),
+        ("mapper", "padim", {"regularization": float("nan")}),
+        ("mapper", "parce", {"sigma": float("nan")}),
+    ],
+)
+def test_non_finite_parameters_are_refused_by_name(kind, name, params):
+    from parce_bench.registry import REGISTRIES
+
+    (key,) = params
+    with pytest.raises(ValueError, match=f"{key} must be a finite number"):
+        REGISTRIES[kind].create(name, **params)
+
+
+def test_another_plugins_params_or_unknown_keys_are_refused():
+    knn = estimators.get("knn")
+    with pytest.raises(TypeError, match="takes a KNNParams"):
+        knn(estimators.get("energy").Params())
+    with pytest.raises(TypeError, match=r"no parameter\(s\) \['kk'\]"):
+        knn({"kk": 5})
+    assert knn({"k": 7}).params.k == 7 and knn(knn.Params(k=3), k=4).params.k == 4
+
+
+def test_non_finite_output_names_the_plugin():
+    from parce_bench.interfaces import NonFiniteOutputError, OverallEstimator, RegionalMapper
+
+    class NaNScores(OverallEstimator):
+        requires_fit = False
+
+        def _score(self, x):
+            return x.mean(dim=(1, 2, 3)) / 0.0 * 0.0
+
+    class InfMaps(RegionalMapper):
+        requires_fit = False
+
+        def _map(self, x):
+            return 1.0 / (x[:, 0] * 0.0)
+
+    images = np.zeros((2, 8, 8, 3), np.uint8)
+    with pytest.raises(NonFiniteOutputError, match=r"NaNScores\(\) gave NaN .* \(2 of 2"):
+        NaNScores().score(images)
+    with pytest.raises(NonFiniteOutputError, match="InfMaps"):
+        InfMaps().map(images)
+
+
+def test_fit_refuses_what_it_cannot_use():
+    from parce_bench.interfaces import OverallEstimator
+
+    class Fits(OverallEstimator):
+        def _score(self, x):
+            return x.mean(dim=(1, 2, 3))
+
+    models, split = _tiny_models_and_split()
+    _, small = _tiny_models_and_split(size=(4, 4))
+    _, with_ood = _tiny_models_and_split(labels=(0, 1, -1, 1))
+    with pytest.raises(ImageInputError, match="train images are 4×4, but the models were"):
+        Fits().fit(models, small, split)
+    with pytest.raises(TypeError, match="holdout must be an ImageSet"):
+        Fits().fit(models, split, split.images)
+    with pytest.raises(TypeError, match="takes PerceptionModels first"):
+        Fits().fit(None, split, split)
+    with pytest.raises(ValueError, match="1 of 4 labels are outside"):
+        Fits().fit(models, split, with_ood)
+    assert Fits().fit(models, split, split).is_fitted
+
+
+def test_load_needs_the_models_and_a_plugin_file(tmp_path):
+    from parce_bench.cache import CorruptArtifactError
+    from parce_bench.interfaces import OverallEstimator
+
+    class Fits(OverallEstimator):
+        def _score(self, x):
+            return x.mean(dim=(1, 2, 3))
+
+    models, split = _tiny_models_and_split()
+    path = Fits().fit(models, split, split).save(tmp_path / "fits.pt")
+    with pytest.raises(TypeError, match=r"load\(path, models\): pass the PerceptionModels"):
+        Fits.load(path)
+    with pytest.raises(FileNotFoundError, match="No saved plugin"):
+        Fits.load(tmp_path / "missing.pt", models)
+    import torch
+
+    torch.save({"weights": torch.zeros(1)}, tmp_path / "other.pt")
+    with pytest.raises(CorruptArtifactError, match="not a plugin saved by"):
+        Fits.load(tmp_path / "other.pt", models)
+    assert Fits.load(path, models).score(split.images).shape == (4,)

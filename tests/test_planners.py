@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from parce_bench.camera import CameraModel
+from parce_bench.interfaces import NotFittedError
 from parce_bench.planners.competency import calibrate_threshold, smooth_map
 from parce_bench.planners.costs import earliest_arrival, path_costs
 from parce_bench.planners.detour import detour_lengths
@@ -27,14 +28,8 @@ from parce_bench.planners.sampler import sample_commands
 from parce_bench.planners.stall import StallDetector, ground_ahead
 from parce_bench.registry import planners
 
-PLANNERS = [
-    "baseline",
-    "turning_overall",
-    "turning_regional",
-    "turning_both",
-    "trajectory_regional",
-    "trajectory_both",
-]
+PLANNERS = planners.names()  # a newly registered planner gets the rule tests too
+AWARE = [n for n in PLANNERS if planners.get(n).uses_overall or planners.get(n).uses_regional]
 
 
 def test_rollout_matches_stepping_the_model():
@@ -191,7 +186,7 @@ def _observation(camera, unfamiliar):
     return {"image": image, "unfamiliar_mask": np.full(image.shape[:2], unfamiliar)}
 
 
-@pytest.mark.parametrize("name", PLANNERS[1:])
+@pytest.mark.parametrize("name", AWARE)
 def test_a_planner_given_an_all_low_map_returns_the_safe_manoeuvre(name):
     planner, camera = _oracle_planner(name)
     state = np.array([0.0, 0.0, 0.0, 0.3, 0.0])
@@ -396,8 +391,34 @@ def test_planner_parameters_are_checked_and_setup_is_required():
         planners.create("trajectory_both", silent_map_cooldown=-1)
     with pytest.raises(TypeError, match="no parameter"):
         planners.create("baseline", n_path=3)
-    with pytest.raises(Exception, match="setup"):
+    with pytest.raises(NotFittedError, match="setup"):
         planners.create("baseline").plan({}, np.zeros(5), np.zeros(2))
+    # a NaN threshold would compare False everywhere: competent whatever the map shows
+    with pytest.raises(ValueError, match="overall_threshold must be a finite number"):
+        planners.create("turning_overall", overall_threshold=float("nan"))
+    with pytest.raises(ValueError, match="regional threshold must be a finite number"):
+        planners.create("trajectory_both").setup(
+            camera=CameraModel(width=64, height=48), regional_threshold=float("nan")
+        )
+    with pytest.raises(TypeError, match="camera=CameraModel"):
+        planners.create("baseline").setup(camera=None)
+
+
+def test_plan_refuses_bad_state_goal_and_observation():
+    planner, camera = _oracle_planner("trajectory_both")
+    observation, state, goal = _observation(camera, False), np.zeros(5), np.array([8.0, 0.0])
+    for bad_state in (np.zeros(3), np.full(5, np.nan), "here"):
+        with pytest.raises(ValueError, match="state (and goal )?must be"):
+            planner.plan(observation, bad_state, goal)
+    for bad_goal in (np.array([3.0]), np.array([np.inf, 0.0])):
+        with pytest.raises(ValueError, match="goal must be a finite"):
+            planner.plan(observation, state, bad_goal)
+    with pytest.raises(ValueError, match="observation must be a dict with 'image'"):
+        planner.plan(observation["image"], state, goal)
+    small = {**observation, "unfamiliar_mask": np.zeros((10, 10), bool)}
+    with pytest.raises(ValueError, match=r"'unfamiliar_mask'\] is shaped \(10, 10\)"):
+        planner.plan(small, state, goal)
+    assert not planner.plan(observation, state, goal).safe_response
 
 
 def test_ground_memory_blocks_paths_through_remembered_cells_for_a_while():

@@ -20,7 +20,7 @@ from omegaconf import DictConfig, OmegaConf
 from parce_bench.cache import ArtifactCache, CorruptArtifactError
 from parce_bench.config import ConfigError, ProfileConfig, to_dataclass
 from parce_bench.images import ImageInputError
-from parce_bench.interfaces import NotFittedError
+from parce_bench.interfaces import NonFiniteOutputError, NotFittedError
 from parce_bench.registry import UnknownNameError
 from parce_bench.results import read_results, update_results
 
@@ -42,6 +42,7 @@ USER_ERRORS = (
     UnknownNameError,
     ImageInputError,
     NotFittedError,
+    NonFiniteOutputError,
     CorruptArtifactError,
     FileNotFoundError,
 )
