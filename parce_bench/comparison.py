@@ -1,13 +1,15 @@
 """Comparison tables from a multirun folder: one row per estimator, per mapper, per planner.
 
-Each sweep job leaves a ``results.json`` (DESIGN §6) in its folder. :func:`collect_runs` finds
-them, and :func:`comparison_tables` lays them out like the paper's tables: overall estimators
-(KS / AUROC / FPR@95TPR for the three pairs, plus time), regional mappers (two pixel pairs), and
-navigation (success, timeout, collision, time, path length) per estimator × mapper × planner.
-Jobs that differ only in seed are averaged (navigation weighted by trials). A navigation row
-pooled over several trainings (seeds, or profiles that train differently) also shows how many
-and the lowest and highest success and collision rate among them: one trained model's tuned
-operating point need not carry over to the next (README, *Across trainings*).
+Each sweep job leaves a ``results.json`` (keys in the README's Design section) in its folder.
+:func:`collect_runs` finds them, and :func:`comparison_tables` lays them out like the paper's
+tables: overall estimators (KS / AUROC / FPR@95TPR for the three pairs, plus time), regional
+mappers (two pixel pairs), and navigation (success, timeout, collision, time, path length) per
+estimator × mapper × planner. Jobs with the same row label (plugin names plus the parameters
+that differ from the defaults) are averaged, whatever else differs between them (seed,
+profile, trial seeds; navigation weighted by trials). A navigation row pooled over several
+trainings (seeds, or profiles that train differently) also shows how many and the lowest and
+highest success and collision rate among them: one trained model's tuned operating point need
+not carry over to the next (README, *Across trainings*).
 """
 
 from __future__ import annotations
@@ -20,27 +22,13 @@ from typing import Any
 
 import numpy as np
 
+from parce_bench.evaluation import OVERALL_PAIRS, PAIR_LABELS, REGIONAL_PAIRS
+from parce_bench.navigation import NAV_BEST
 from parce_bench.registry import REGISTRIES, UnknownNameError
 from parce_bench.reports import Table
 from parce_bench.results import RESULTS_FILE
 
-OVERALL_PAIRS = ("correct_vs_misclassified", "correct_vs_ood", "misclassified_vs_ood")
-REGIONAL_PAIRS = ("id_vs_unfamiliar", "familiar_vs_unfamiliar")
-PAIR_TITLES = {
-    "correct_vs_misclassified": "C–M",
-    "correct_vs_ood": "C–O",
-    "misclassified_vs_ood": "M–O",
-    "id_vs_unfamiliar": "ID–Unfam",
-    "familiar_vs_unfamiliar": "Fam–Unfam",
-}
-NAV_KEYS = ("success_rate", "timeout_rate", "collision_rate", "navigation_time", "path_length")
-NAV_BEST = {
-    "success_rate": "max",
-    "timeout_rate": "min",
-    "collision_rate": "min",
-    "navigation_time": "min",
-    "path_length": "min",
-}
+NAV_KEYS = tuple(NAV_BEST)
 
 
 #: Profile fields that do not change the trained models (navigation and evaluation only).
@@ -91,7 +79,7 @@ def _mean(values: list[float]) -> float | None:
 
 
 def _metric_table(
-    runs: list[dict[str, Any]], section: str, kind: str, pairs: tuple[str, ...], title: str
+    runs: list[dict[str, Any]], section: str, kind: str, pairs: dict[str, Any], title: str
 ) -> Table | None:
     grouped: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for run in runs:
@@ -103,8 +91,8 @@ def _metric_table(
     columns = [kind.capitalize(), "Time (s)"]
     best = {"Time (s)": "min"}
     for pair in pairs:
-        for metric, direction in (("KS", "max"), ("AUROC", "max"), ("FPR", "min")):
-            column = f"{PAIR_TITLES[pair]} {metric}"
+        for metric, direction in (("KS", "max"), ("AUROC", "max"), ("FPR95", "min")):
+            column = f"{PAIR_LABELS[pair]} {metric}"
             columns.append(column)
             best[column] = direction
     rows = []

@@ -149,6 +149,7 @@ def run_trial(
         planner: a set-up planner (its ``cmd_time`` sets the replanning period).
         record: when a list, every replan's :class:`PlanningFrame` is appended (for GIFs).
     """
+    require_sampling_planner(planner)
     sim = env.unwrapped
     dynamics = planner.dynamics_
     cmd_steps = max(1, round(planner.params.cmd_time / dynamics.dt))
@@ -229,6 +230,17 @@ def run_trial(
     )
 
 
+def require_sampling_planner(planner: Any) -> None:
+    """Refuse a planner the runner cannot drive: it needs what :class:`SamplingPlanner` gives
+    (the dynamics model the LQR tracker follows, ``cmd_time``, ``reset(seed)``, timings)."""
+    if not isinstance(planner, SamplingPlanner):
+        raise ConfigError(
+            f"The navigation runner drives planners derived from "
+            f"parce_bench.planners.base.SamplingPlanner; {type(planner).__name__} is not one "
+            "(subclass SamplingPlanner and override allowed_paths() or plan())."
+        )
+
+
 def fresh_view(sim: Any) -> dict[str, np.ndarray]:
     """Render the camera now: the image, its exact unfamiliar-pixel mask (for the oracle) and
     the rover body's world rotation when it was taken (what an IMU gives a real rover)."""
@@ -247,7 +259,7 @@ def planner_name(planner: SamplingPlanner) -> str:
 
 # --- results --------------------------------------------------------------------------------
 def summarize(trials: Iterable[TrialResult]) -> dict[str, Any]:
-    """The DESIGN §6 navigation metrics of some trials.
+    """The navigation metrics of some trials (results.json ``navigation.<planner>``).
 
     Rates are over all trials; navigation time and path length average the successful ones
     (the paper's convention), None when there is none.
@@ -296,6 +308,14 @@ PAPER_ROWS = {
     "turning_both": ("Both", "Turning"),
     "trajectory_both": ("Both", "Trajectory"),
 }
+#: The table's metrics and which way is better (the sweep report reuses both).
+NAV_BEST = {
+    "success_rate": "max",
+    "timeout_rate": "min",
+    "collision_rate": "min",
+    "navigation_time": "min",
+    "path_length": "min",
+}
 TABLE_COLUMNS = [
     "Planner",
     "Competency",
@@ -335,13 +355,7 @@ def navigation_table(section: dict[str, Any], title: str, scenario: str | None =
         title=title,
         columns=TABLE_COLUMNS,
         rows=rows,
-        best={
-            "Success": "max",
-            "Timeout": "min",
-            "Collision": "min",
-            "Navigation time (s)": "min",
-            "Path length (m)": "min",
-        },
+        best=dict(zip(TABLE_COLUMNS[3:], NAV_BEST.values(), strict=True)),
         digits=1,
     )
 

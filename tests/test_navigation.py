@@ -264,3 +264,31 @@ def test_probabilistic_scores_calibrated_at_a_share_when_asked(models, quick_dat
     constant = {"estimator": estimators.create("none"), "mapper": regional, "holdout": None}
     with pytest.raises(ConfigError, match="overall_share calibrates on holdout ID data"):
         thresholds(planner, constant, NavigationConfig(overall_share=0.9))
+
+
+def test_the_runner_drives_a_plugin_rule_and_refuses_a_bare_planner():
+    from parce_bench.config import ConfigError
+    from parce_bench.interfaces import Plan, Planner
+    from parce_bench.planners.base import SamplingPlanner
+
+    class NeverDrives(SamplingPlanner):
+        """A new competency rule: no path is ever allowed, so every replan backs off."""
+
+        def allowed_paths(self, observation, state, paths, in_view, info):
+            return None
+
+    class Bare(Planner):
+        def plan(self, observation, state, goal):
+            return Plan(np.zeros((1, 5)), np.zeros((0, 2)))
+
+    env = make_env("astro1", camera_every=10**9, image_height=48, image_width=64)
+    try:
+        sim = env.unwrapped
+        planner = NeverDrives().setup(camera=sim.camera, oracle=True)
+        result = run_trial(env, planner, "astro1", seed=0)
+        assert result.planner == "NeverDrives" and result.outcome == "timeout"
+        assert result.safe_responses == result.replans > 10
+        with pytest.raises(ConfigError, match="Bare is not one"):
+            run_trial(env, Bare().setup(camera=sim.camera), "astro1", seed=0)
+    finally:
+        env.close()

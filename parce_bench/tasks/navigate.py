@@ -27,9 +27,11 @@ from parce_bench.navigation import (
     navigation_section,
     navigation_table,
     planner_name,
+    require_sampling_planner,
     run_trial,
 )
 from parce_bench.navigation_plots import plot_trajectories, scene_of, write_planning_gif
+from parce_bench.perception import plugin_from_config, prepare_perception
 from parce_bench.planners.competency import (
     PROBABILISTIC_THRESHOLD,
     calibrate_threshold,
@@ -47,21 +49,10 @@ log = logging.getLogger("parce_bench")
 NO_AUTOMATIC_FRAMES = 10**9
 
 
-def plugin_params(node: Any, registry: Any, group: str) -> tuple[str, Any]:
-    """(name, Params) of the plugin a config node selects."""
-    if node is None:
-        raise ConfigError(f"No {group} chosen; pick one of {registry.names()} ({group}=<name>).")
-    data = OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) else node
-    data = dict(data)
-    name = str(data.pop("name"))
-    cls = registry.get(name)
-    return name, to_dataclass(data, cls.Params, group)
-
-
 def make_planner(cfg: DictConfig) -> Any:
-    name, params = plugin_params(cfg.get("planner"), planners, "planner")
-    planner = planners.get(name)(params)
-    planner.registry_name_ = name
+    planner = plugin_from_config(planners, cfg.get("planner"), "planner")
+    require_sampling_planner(planner)
+    planner.registry_name_ = str(cfg.planner.name)
     return planner
 
 
@@ -69,12 +60,10 @@ def perception(cfg: DictConfig, ctx: Any, nav: NavigationConfig) -> dict[str, An
     """The estimator and mapper the planner uses, fitted, and the holdout ID images."""
     if nav.oracle:
         return {"estimator": None, "mapper": None, "holdout": None}
-    e_name, e_params = plugin_params(cfg.get("estimator"), estimators, "estimator")
-    m_name, m_params = plugin_params(cfg.get("mapper"), mappers, "mapper")
-    e_cls, m_cls = estimators.get(e_name), mappers.get(m_name)
-    if not (e_cls.requires_fit or m_cls.requires_fit):
-        return {"estimator": e_cls(e_params), "mapper": m_cls(m_params), "holdout": None}
-    from parce_bench.perception import prepare_perception
+    estimator = plugin_from_config(estimators, cfg.get("estimator"), "estimator")
+    mapper = plugin_from_config(mappers, cfg.get("mapper"), "mapper")
+    if not (estimator.requires_fit or mapper.requires_fit):
+        return {"estimator": estimator, "mapper": mapper, "holdout": None}
 
     prepared = prepare_perception(cfg, ctx)
     return {
