@@ -88,7 +88,7 @@ def main() -> None:
         ctx = make_context(cfg)
         nav = to_dataclass(cfg.navigation, NavigationConfig, "navigation")
         planner = make_planner(cfg)
-        parts = perception(cfg, ctx, nav)
+        parts = perception(cfg, ctx, nav, planner)
         attach(planner, env.unwrapped, parts, thresholds(planner, parts, nav), oracle)
         trial = run_trial(env, planner, args.scenario, seed=0)
         wall = trial.wall_seconds

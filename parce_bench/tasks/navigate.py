@@ -32,6 +32,7 @@ from parce_bench.navigation import (
 )
 from parce_bench.navigation_plots import plot_trajectories, scene_of, write_planning_gif
 from parce_bench.perception import plugin_from_config, prepare_perception
+from parce_bench.planners.base import SamplingPlanner
 from parce_bench.planners.competency import (
     PROBABILISTIC_THRESHOLD,
     calibrate_threshold,
@@ -56,9 +57,12 @@ def make_planner(cfg: DictConfig) -> Any:
     return planner
 
 
-def perception(cfg: DictConfig, ctx: Any, nav: NavigationConfig) -> dict[str, Any]:
-    """The estimator and mapper the planner uses, fitted, and the holdout ID images."""
-    if nav.oracle:
+def perception(
+    cfg: DictConfig, ctx: Any, nav: NavigationConfig, planner: SamplingPlanner
+) -> dict[str, Any]:
+    """The estimator and mapper the planner uses, fitted, and the holdout ID images (none for
+    the oracle or a planner that consults no competency: the baseline trains nothing)."""
+    if nav.oracle or not (planner.uses_overall or planner.uses_regional):
         return {"estimator": None, "mapper": None, "holdout": None}
     estimator = plugin_from_config(estimators, cfg.get("estimator"), "estimator")
     mapper = plugin_from_config(mappers, cfg.get("mapper"), "mapper")
@@ -150,7 +154,7 @@ def run(cfg: DictConfig, ctx: Any) -> dict[str, Any]:
         "image_height": ctx.profile.image_height,
         "image_width": ctx.profile.image_width,
     }
-    parts = perception(cfg, ctx, nav)
+    parts = perception(cfg, ctx, nav, planner)
     used = thresholds(planner, parts, nav)
     dynamics_fit = None
     if nav.fit_dynamics:
@@ -220,12 +224,12 @@ def run(cfg: DictConfig, ctx: Any) -> dict[str, Any]:
         {
             "thresholds": used,
             "dynamics": dynamics_fit.as_dict() if dynamics_fit else None,
-            "estimator": None if nav.oracle else str(cfg.estimator.name),
-            "mapper": None if nav.oracle else str(cfg.mapper.name),
+            "estimator": None if parts["estimator"] is None else str(cfg.estimator.name),
+            "mapper": None if parts["mapper"] is None else str(cfg.mapper.name),
             "learned": {
                 kind: parts[kind].learned_scalars()
                 for kind in ("estimator", "mapper")
-                if not nav.oracle and parts.get(kind) is not None
+                if parts[kind] is not None
             },
             "oracle": nav.oracle,
             "real_time_factor": sum(t.navigation_time for t in mine) / wall if wall else None,
