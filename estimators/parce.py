@@ -24,7 +24,6 @@ from typing import ClassVar
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 
 from parce_bench.data import ImageSet
 from parce_bench.images import to_tensor
@@ -39,6 +38,7 @@ from parce_bench.segmentation import (
     segment,
     segment_means,
 )
+from parce_bench.smoothing import smooth_map, smoothing_window
 
 #: Φ⁻¹(0.95): the paper's confidence value N = 95 as a z-score.
 Z_95 = 1.6448536269514722
@@ -237,19 +237,6 @@ class ParceRegionalParams(SegmenterParams):
             )
 
 
-def smooth_map(maps: torch.Tensor, method: str, kernel_fraction: float) -> torch.Tensor:
-    """Average or min pooling (stride 1, same size) of maps ``(B, H, W)``."""
-    if method == "none":
-        return maps
-    kernel = max(1, round(kernel_fraction * maps.shape[1])) // 2 * 2 + 1
-    x = maps.unsqueeze(1)
-    if method == "average":
-        x = F.avg_pool2d(x, kernel, stride=1, padding=kernel // 2, count_include_pad=False)
-    else:
-        x = -F.max_pool2d(-x, kernel, stride=1, padding=kernel // 2)
-    return x.squeeze(1)
-
-
 class ParceRegional(RegionalMapper):
     """PaRCE regional competency map: per-segment probabilities in [0, 1]."""
 
@@ -318,4 +305,8 @@ class ParceRegional(RegionalMapper):
                 losses, prob.expand(len(losses), -1), mu, sigma, self.params.z
             )
             maps.append(scores[labels])
-        return smooth_map(torch.stack(maps), self.params.smoothing, self.params.smoothing_kernel)
+        maps = torch.stack(maps).numpy()
+        if self.params.smoothing == "none":
+            return maps
+        kernel = smoothing_window(self.params.smoothing_kernel, maps.shape[1])
+        return smooth_map(maps, kernel, self.params.smoothing, border="inside")

@@ -11,8 +11,8 @@ from dataclasses import dataclass
 import torch
 
 from parce_bench.data import ImageSet
-from parce_bench.estimators.parce import smooth_map
 from parce_bench.interfaces import PerceptionModels, RegionalMapper
+from parce_bench.smoothing import smooth_map, smoothing_window
 
 
 @dataclass
@@ -40,5 +40,7 @@ class ReconstructionMap(RegionalMapper):
 
     def _map(self, x: torch.Tensor) -> torch.Tensor:
         error = (self.models_.autoencoder(x) - x).pow(2).mean(dim=1).double()
-        kernel = self.params.smoothing_kernel
-        return -(smooth_map(error, "average", kernel) if kernel > 0 else error)
+        if self.params.smoothing_kernel == 0:
+            return -error
+        kernel = smoothing_window(self.params.smoothing_kernel, error.shape[1])
+        return -smooth_map(error.numpy(), kernel, "average", border="inside")

@@ -25,14 +25,13 @@ import numpy as np
 
 from parce_bench.camera import CameraModel
 from parce_bench.interfaces import NotFittedError, OverallEstimator, Plan, Planner, RegionalMapper
+from parce_bench.smoothing import SMOOTHINGS, smooth_map, smoothing_window
 
 from .competency import (
     PROBABILISTIC_THRESHOLD,
-    SMOOTHINGS,
     CompetencySource,
     ModelCompetency,
     OracleCompetency,
-    smooth_map,
 )
 from .costs import earliest_arrival, path_costs
 from .detour import detour_lengths
@@ -173,35 +172,36 @@ class SamplingPlannerParams:
     silent_map_cooldown: int = 0
 
     def __post_init__(self) -> None:
-        checks = {
-            "n_paths": self.n_paths >= 1,
-            "horizon": self.horizon >= 1,
-            "v_max": self.v_max >= self.v_min,
-            "omega_max": self.omega_max >= 0,
-            "cmd_time": self.cmd_time > 0,
-            "arrival_radius": self.arrival_radius > 0,
-            "smooth_fraction": 0 <= self.smooth_fraction < 1,
-            "front_distance": self.front_distance > 0,
-            "clearance": self.clearance >= 0,
-            "footprint_along": self.footprint_along >= 1,
-            "footprint_across": self.footprint_across >= 1,
-            "memory_replans": self.memory_replans >= 0,
-            "memory_range": self.memory_range > 0,
-            "detour_weight": self.detour_weight >= 0,
-            "lookahead": self.lookahead >= 0,
-            "mirror_min_distance": self.mirror_min_distance >= 0,
-            "silent_map_cooldown": self.silent_map_cooldown >= 0,
+        rules = {  # field: (holds, the rule as the message states it)
+            "n_paths": (self.n_paths >= 1, "≥ 1"),
+            "horizon": (self.horizon >= 1, "≥ 1"),
+            "v_max": (self.v_max >= self.v_min, "≥ v_min"),
+            "omega_max": (self.omega_max >= 0, "≥ 0"),
+            "cmd_time": (self.cmd_time > 0, "> 0"),
+            "arrival_radius": (self.arrival_radius > 0, "> 0"),
+            "smooth_fraction": (0 <= self.smooth_fraction < 1, "in [0, 1)"),
+            "front_distance": (self.front_distance > 0, "> 0"),
+            "clearance": (self.clearance >= 0, "≥ 0"),
+            "footprint_along": (self.footprint_along >= 1, "≥ 1"),
+            "footprint_across": (self.footprint_across >= 1, "≥ 1"),
+            "memory_replans": (self.memory_replans >= 0, "≥ 0"),
+            "memory_range": (self.memory_range > 0, "> 0"),
+            "detour_weight": (self.detour_weight >= 0, "≥ 0"),
+            "lookahead": (self.lookahead >= 0, "≥ 0"),
+            "mirror_min_distance": (self.mirror_min_distance >= 0, "≥ 0"),
+            "silent_map_cooldown": (self.silent_map_cooldown >= 0, "≥ 0"),
         }
         if self.smoothing not in SMOOTHINGS:
             raise ValueError(
                 f"Bad planner parameter: smoothing={self.smoothing!r} (one of {SMOOTHINGS})."
             )
-        bad = [name for name, ok in checks.items() if not ok]
+        bad = [
+            f"{name}={getattr(self, name)!r} (must be {rule})"
+            for name, (ok, rule) in rules.items()
+            if not ok
+        ]
         if bad:
-            values = ", ".join(f"{name}={getattr(self, name)!r}" for name in bad)
-            raise ValueError(
-                f"Bad planner parameter(s): {values} (allowed ranges: SamplingPlannerParams)."
-            )
+            raise ValueError(f"Bad planner parameter(s): {', '.join(bad)}.")
 
 
 class SamplingPlanner(Planner):
@@ -411,7 +411,7 @@ class SamplingPlanner(Planner):
         """The regional map, smoothed as ``smoothing`` says (and mirrored)."""
         raw = self.competency_.regional(observation)
         smoothed = self.smoothed(raw)
-        kernel = self._smoothing_window(raw.shape[0])
+        kernel = smoothing_window(self.params.smooth_fraction, raw.shape[0])
         if self.params.horizon_mirror:
             if not self.params.remember_mirror:
                 info["unmirrored_map"] = smoothed
@@ -425,10 +425,8 @@ class SamplingPlanner(Planner):
     def smoothed(self, raw_map: np.ndarray) -> np.ndarray:
         """A raw regional map ``(H, W)`` pooled as this planner reads it (``smoothing`` over an
         odd window of ``smooth_fraction`` of the height); thresholds calibrate on the same."""
-        return smooth_map(raw_map, self._smoothing_window(raw_map.shape[0]), self.params.smoothing)
-
-    def _smoothing_window(self, height: int) -> int:
-        return int(round(self.params.smooth_fraction * height)) | 1  # odd
+        kernel = smoothing_window(self.params.smooth_fraction, raw_map.shape[0])
+        return smooth_map(raw_map, kernel, self.params.smoothing)
 
     def remember_low_ground(self, competency_map: np.ndarray, state: np.ndarray) -> None:
         """Put the world ground points of the map's low pixels into the memory."""

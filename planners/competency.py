@@ -1,4 +1,4 @@
-"""Where a planner's competency comes from, how maps are smoothed, and what "too low" means.
+"""Where a planner's competency comes from and what "too low" means.
 
 A :class:`CompetencySource` turns an observation into an overall competency and a regional
 map. :class:`ModelCompetency` runs any registered estimator and mapper on the camera image;
@@ -17,7 +17,6 @@ import time
 from typing import Any
 
 import numpy as np
-from scipy.ndimage import minimum_filter, uniform_filter
 
 from parce_bench.interfaces import OverallEstimator, RegionalMapper
 
@@ -32,28 +31,6 @@ def calibrate_threshold(scores: np.ndarray, share: float = 0.95) -> float:
     if scores.size == 0 or not np.isfinite(scores).all():
         raise ValueError("Cannot calibrate a threshold on empty or non-finite scores.")
     return float(np.quantile(scores, 1.0 - share))
-
-
-#: Map smoothings a planner can read the regional map through.
-SMOOTHINGS = ("average", "min")
-
-
-def smooth_map(competency_map: np.ndarray, kernel: int, method: str = "average") -> np.ndarray:
-    """Pool a map with a ``kernel``-pixel window, stride 1, same size.
-
-    ``"average"`` is the paper's; ``"min"`` keeps a window's lowest value, so a thin low region
-    (a ladder's leg) widens instead of being averaged away. Edges repeat the border
-    (``mode="nearest"``) rather than pad with zeros, which would make every image border look
-    unfamiliar. ``kernel ≤ 1`` returns the map unchanged.
-    """
-    if method not in SMOOTHINGS:
-        raise ValueError(f"smoothing must be one of {SMOOTHINGS}, got {method!r}.")
-    if kernel <= 1:
-        return competency_map
-    competency_map = np.asarray(competency_map, dtype=np.float64)
-    if method == "min":
-        return minimum_filter(competency_map, size=kernel, mode="nearest")
-    return uniform_filter(competency_map, size=kernel, mode="nearest")
 
 
 class CompetencySource:

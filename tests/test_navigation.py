@@ -44,7 +44,7 @@ def _trial(name, scenario="astro1", seed=0, **env_options):
 
 def test_baseline_hits_the_obstacle_and_trajectory_both_with_the_oracle_avoids_it():
     baseline = _trial("baseline")
-    assert baseline.collision and baseline.contact_steps > 0
+    assert baseline.collision and len(baseline.collision_points) >= 1  # where it began
     assert baseline.outcome != "success"
     aware = _trial("trajectory_both")
     assert aware.outcome == "success" and not aware.collision
@@ -184,8 +184,9 @@ def test_bad_navigation_option_is_a_clear_error(tmp_path):
 
 def test_non_probabilistic_scores_get_thresholds_calibrated_on_holdout_id(models, quick_dataset):
     from parce_bench.navigation import NavigationConfig
-    from parce_bench.planners.competency import calibrate_threshold, smooth_map
+    from parce_bench.planners.competency import calibrate_threshold
     from parce_bench.registry import estimators, mappers
+    from parce_bench.smoothing import smooth_map
     from parce_bench.tasks.navigate import thresholds
 
     energy = estimators.create("energy").fit(
@@ -227,8 +228,9 @@ def test_non_probabilistic_scores_get_thresholds_calibrated_on_holdout_id(models
 def test_probabilistic_scores_calibrated_at_a_share_when_asked(models, quick_dataset):
     from parce_bench.config import ConfigError
     from parce_bench.navigation import NavigationConfig
-    from parce_bench.planners.competency import calibrate_threshold, smooth_map
+    from parce_bench.planners.competency import calibrate_threshold
     from parce_bench.registry import estimators, mappers
+    from parce_bench.smoothing import smooth_map
     from parce_bench.tasks.navigate import thresholds
 
     fit = (models, quick_dataset["train"], quick_dataset["holdout"])
@@ -292,3 +294,27 @@ def test_the_runner_drives_a_plugin_rule_and_refuses_a_bare_planner():
             run_trial(env, Bare().setup(camera=sim.camera), "astro1", seed=0)
     finally:
         env.close()
+
+
+def test_the_baseline_builds_no_dataset_or_model(tmp_path):
+    """It consults no competency, so `task=navigate planner=baseline` trains nothing."""
+    import os
+
+    cache = tmp_path / "cache"
+    result = run_cli(
+        "task=navigate",
+        "planner=baseline",
+        "profile=quick",
+        "scenario=astro1",
+        "trials=1",
+        "navigation.fit_steps=200",
+        "navigation.gif=false",
+        "navigation.plots=false",
+        f"hydra.run.dir={tmp_path / 'run'}",
+        env={**os.environ, "PARCE_BENCH_CACHE": str(cache)},
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert sorted(p.name for p in cache.iterdir()) == ["dynamics"]  # no dataset, no models
+    entry = json.loads((tmp_path / "run" / "results.json").read_text())["navigation"]["baseline"]
+    assert entry["trials"] == 1 and entry["estimator"] is None and entry["mapper"] is None

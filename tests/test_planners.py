@@ -5,7 +5,7 @@ import pytest
 
 from parce_bench.camera import CameraModel
 from parce_bench.interfaces import NotFittedError
-from parce_bench.planners.competency import calibrate_threshold, smooth_map
+from parce_bench.planners.competency import calibrate_threshold
 from parce_bench.planners.costs import earliest_arrival, path_costs
 from parce_bench.planners.detour import detour_lengths
 from parce_bench.planners.dynamics import Dynamics, wrap_angle
@@ -27,6 +27,7 @@ from parce_bench.planners.safe import LEFT, RIGHT, safe_turn_direction
 from parce_bench.planners.sampler import sample_commands
 from parce_bench.planners.stall import StallDetector, ground_ahead
 from parce_bench.registry import planners
+from parce_bench.smoothing import smooth_map
 
 PLANNERS = planners.names()  # a newly registered planner gets the rule tests too
 AWARE = [n for n in PLANNERS if planners.get(n).uses_overall or planners.get(n).uses_regional]
