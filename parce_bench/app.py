@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import itertools
 import logging
 import sys
 
@@ -95,8 +96,44 @@ def check_overrides(overrides: list[str]) -> str | None:
             continue
         known = known_names(key)
         for choice in _choices(value):
-            if choice not in known and choice != "null":
+            if choice == "null" and key != "task":  # Hydra's own error would be a traceback
+                return f"{key}=null: choose one of {', '.join(known)}."
+            if choice not in known:
                 return unknown_name_message(key, choice, known)
+    return None
+
+
+#: Jobs of a sweep whose configs are checked before the first starts (beyond it, the rest are
+#: checked by each job as it starts).
+MAX_CHECKED_JOBS = 256
+
+
+def check_sweep_values(overrides: list[str]) -> str | None:
+    """For a ``-m`` sweep: compose each job's config and check its values (plugin parameters,
+    profile, navigation, settings: :func:`parce_bench.tasks.check_config`), so a bad value
+    fails before any job starts instead of ending the sweep halfway. The first error, or None."""
+    from hydra import compose, initialize_config_module
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    from parce_bench.tasks import USER_ERRORS, check_config
+
+    axes = []
+    for override in OverridesParser.create().parse_overrides(overrides):
+        if override.is_hydra_override():
+            continue
+        key = override.get_key_element()
+        values = (
+            list(override.sweep_string_iterator())
+            if override.is_sweep_override()
+            else [override.get_value_element_as_str()]
+        )
+        axes.append([f"{key}={value}" for value in values])
+    with initialize_config_module("parce_bench.conf", version_base="1.3"):
+        for job in itertools.islice(itertools.product(*axes), MAX_CHECKED_JOBS):
+            try:
+                check_config(compose("config", overrides=list(job)))
+            except USER_ERRORS as error:
+                return f"{error} (sweep job: {' '.join(job) or 'defaults'}; no job was started)"
     return None
 
 
@@ -109,9 +146,12 @@ def _entry(cfg: DictConfig) -> object:
 
 def main() -> None:
     """Console entry point (``python -m parce_bench`` / ``parce-bench``)."""
-    error = check_overrides(sys.argv[1:])
+    arguments = sys.argv[1:]
+    error = check_overrides(arguments)
+    register_configs()
+    if error is None and {"-m", "--multirun"} & set(arguments):
+        error = check_sweep_values([a for a in arguments if not a.startswith("-")])
     if error is not None:
         print(f"parce_bench: error: {error}", file=sys.stderr)
         raise SystemExit(2)
-    register_configs()
     _entry()

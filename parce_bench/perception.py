@@ -16,7 +16,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from parce_bench.cache import ArtifactCache, config_hash
 from parce_bench.config import ConfigError, to_dataclass
-from parce_bench.data import ImageSet
+from parce_bench.data import SPLITS, ImageSet
 from parce_bench.interfaces import OverallEstimator, PerceptionModels, RegionalMapper
 from parce_bench.registry import Registry, estimators, mappers
 from parce_bench.training import load_models, models_config
@@ -70,10 +70,23 @@ def fit_cached(
     cache: ArtifactCache,
     models_key: str,
 ) -> Any:
-    """Fit ``plugin`` on train/holdout, or load the fit cached for the same models and params."""
-    if not plugin.requires_fit:
-        return plugin.fit(models, splits["train"], splits["holdout"])
+    """Fit ``plugin`` on train/holdout, or load the fit cached for the same models and params.
+
+    A ValueError of the fit is the plugin's check of a parameter against the models or data
+    (e.g. PaDiM's ``channels`` above the network's), raised as a :class:`ConfigError`.
+    """
     kind = "mapper" if isinstance(plugin, RegionalMapper) else "estimator"
+
+    def fit() -> Any:
+        try:
+            return plugin.fit(models, splits["train"], splits["holdout"])
+        except ConfigError:
+            raise
+        except ValueError as error:
+            raise ConfigError(f"Bad value in '{kind}' for these models: {error}") from error
+
+    if not plugin.requires_fit:
+        return fit()
     config = {
         "version": FIT_VERSION,
         "kind": kind,
@@ -83,7 +96,7 @@ def fit_cached(
     }
 
     def build(folder: Path) -> None:
-        plugin.fit(models, splits["train"], splits["holdout"]).save(folder / "plugin.pt")
+        fit().save(folder / "plugin.pt")
 
     folder = cache.get_or_build(f"fitted_{kind}", config, build)
     return type(plugin).load(folder / "plugin.pt", models)
@@ -105,7 +118,7 @@ def prepare_perception(
     mapper = plugin_from_config(mappers, cfg.get("mapper"), "mapper")
     if splits is None:
         splits = load_splits_for(cfg, ctx)
-    missing = {"train", "holdout", "test", "ood"} - set(splits)
+    missing = set(SPLITS) - set(splits)
     if missing:
         raise ValueError(f"The dataset lacks split(s) {sorted(missing)}.")
     models = load_models(ctx.profile, seed, splits, ctx.cache)

@@ -1,18 +1,21 @@
 """The Hydra app: composition from plugin dataclasses, task=list, unknown names, bad values."""
 
 import dataclasses
+import json
 import re
 from importlib import resources
 
 import pytest
 import yaml
 from hydra import compose, initialize_config_module
+from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
 
 from parce_bench import app, config
 from parce_bench.app import MAX_JOB_DIR_BYTES, check_overrides, job_dir_name, register_configs
 from parce_bench.config import ConfigError, ProfileConfig, load_profile, to_dataclass
 from parce_bench.registry import REGISTRIES
+from parce_bench.tasks import check_config
 from parce_bench.testing import run_cli
 
 
@@ -51,9 +54,11 @@ def test_plugin_nodes_come_from_parameter_dataclasses():
     with initialize_config_module(config_module="parce_bench.conf", version_base="1.3"):
         cfg = compose("config", overrides=["estimator=none", "estimator.value=0.25"])
         assert cfg.estimator.name == "none" and cfg.estimator.value == 0.25
-        with pytest.raises(Exception, match="value"):
+        with pytest.raises(ConfigCompositionException, match="estimator.value=notanumber"):
             compose("config", overrides=["estimator.value=notanumber"])
-        with pytest.raises(Exception, match="nokey"):
+        with pytest.raises(
+            ConfigCompositionException, match="Could not override 'estimator.nokey'"
+        ):
             compose("config", overrides=["estimator.nokey=1"])
 
 
@@ -124,6 +129,55 @@ def test_bad_config_value_is_one_clear_line(tmp_path):
         bad = run_cli(f"task={task}", value, cwd=tmp_path)
         assert bad.returncode == 2 and message in bad.stderr, (value, bad.stderr)
         assert "Traceback" not in bad.stderr
+
+
+def test_null_groups_unknown_top_level_keys_and_stray_nodes_are_one_clear_line(tmp_path):
+    for args, message in [
+        (("estimator=null",), "estimator=null: choose one of"),
+        (("+trails=3",), "Unknown top-level key(s) ['trails']"),
+        (("estimator=odin", "estimator.eps=inf"), "eps must be a finite number, got inf"),
+    ]:
+        result = run_cli("task=list", *args, cwd=tmp_path)
+        assert result.returncode == 2 and message in result.stderr, (args, result.stderr)
+        assert "Traceback" not in result.stderr
+    assert "scenario=null: choose one of all, astro1" in check_overrides(["scenario=null"])
+    register_configs()
+    with initialize_config_module(config_module="parce_bench.conf", version_base="1.3"):
+        for override, message in [
+            ("+navigation.speedup=2", r"Unknown key\(s\) \['speedup'\] in 'navigation'"),
+            ("planner.n_paths=0", r"n_paths=0 \(must be ≥ 1\)"),
+        ]:
+            with pytest.raises(ConfigError, match=message):
+                check_config(compose("config", overrides=[override]))
+        check_config(compose("config"))  # the defaults pass
+
+
+def test_a_bad_value_in_a_sweep_fails_before_any_job(tmp_path):
+    result = run_cli(
+        "-m", "task=list", "estimator=knn", "estimator.k=3,0", "hydra.sweep.dir=sweep", cwd=tmp_path
+    )
+    assert result.returncode == 2, result.stderr
+    assert "knn needs k ≥ 1, got 0" in result.stderr and "no job was started" in result.stderr
+    assert not (tmp_path / "sweep").exists()  # the good job did not run either
+
+
+def test_a_run_that_fails_is_marked_failed(tmp_path):
+    """A value only the fit can check (PaDiM's channels against the network's) fails after
+    the run folder was started: results.json must not go on saying "running"."""
+    run = tmp_path / "run"
+    result = run_cli(
+        "task=evaluate",
+        "profile=quick",
+        "estimator=none",
+        "mapper=padim",
+        "mapper.channels=100000",
+        f"hydra.run.dir={run}",
+        cwd=tmp_path,
+    )
+    assert result.returncode == 2 and "padim channels=100000 exceeds" in result.stderr
+    assert "Traceback" not in result.stderr
+    results = json.loads((run / "results.json").read_text())
+    assert results["status"] == "failed" and "exceeds" in results["error"]
 
 
 def test_joblib_sweep_runs_every_job(tmp_path):

@@ -97,6 +97,42 @@ def integer_setting(cfg: DictConfig, key: str, minimum: int) -> int | None:
     return value
 
 
+def top_level_keys() -> set[str]:
+    """The keys ``conf/config.yaml`` defines, its config groups included."""
+    from importlib import resources
+
+    import yaml
+
+    config = yaml.safe_load((resources.files("parce_bench.conf") / "config.yaml").read_text())
+    groups = {
+        next(iter(entry)).split(" ")[-1].split("/")[0]
+        for entry in config["defaults"]
+        if isinstance(entry, dict)
+    }
+    return (set(config) | groups) - {"defaults", "hydra"}
+
+
+def check_config(cfg: DictConfig) -> None:
+    """Refuse a bad value anywhere in a composed config before any work starts: unknown
+    top-level keys (``+trails=3``), the profile, the whole-number settings, the navigation
+    node and every chosen plugin's parameters. Every task runs it, and a ``-m`` sweep runs
+    it on each job's config before the first job starts (``parce_bench.app``)."""
+    from parce_bench.navigation import NavigationConfig
+    from parce_bench.perception import plugin_from_config
+    from parce_bench.registry import REGISTRIES
+
+    unknown = sorted(set(cfg) - top_level_keys())
+    if unknown:
+        raise ConfigError(f"Unknown top-level key(s) {unknown}; known: {sorted(top_level_keys())}.")
+    to_dataclass(cfg.get("profile"), ProfileConfig, "profile")
+    for key, minimum in (("seed", 0), ("trials", 1), ("torch_threads", 1)):
+        integer_setting(cfg, key, minimum)
+    to_dataclass(cfg.get("navigation"), NavigationConfig, "navigation")
+    for kind, registry in REGISTRIES.items():
+        if cfg.get(kind) is not None:
+            plugin_from_config(registry, cfg.get(kind), kind)
+
+
 def make_context(cfg: DictConfig) -> RunContext:
     profile = to_dataclass(cfg.profile, ProfileConfig, "profile")
     threads = integer_setting(cfg, "torch_threads", minimum=1)
@@ -131,6 +167,7 @@ def run_task(cfg: DictConfig) -> object:
             from parce_bench.registry import unknown_name_message
 
             raise UnknownNameError(unknown_name_message("task", name, sorted(TASKS)))
+        check_config(cfg)
         ctx = make_context(cfg)
         if name in RESULT_TASKS and finished_before(cfg, ctx.output_dir):
             log.info("Skipping: %s already holds a complete result of this config.", ctx.output_dir)
@@ -139,7 +176,13 @@ def run_task(cfg: DictConfig) -> object:
         if name in RESULT_TASKS:
             # a rerun into the same folder starts over unless the earlier run completed
             update_results(ctx.output_dir, {"status": "running"}, cfg)
-        outcome = module.run(cfg, ctx)
+        try:
+            outcome = module.run(cfg, ctx)
+        except Exception as error:  # the folder must not claim a run that ended
+            if name in RESULT_TASKS:
+                failed = {"status": "failed", "error": f"{type(error).__name__}: {error}"}
+                update_results(ctx.output_dir, failed, cfg)
+            raise
         if name in RESULT_TASKS:
             update_results(ctx.output_dir, {"status": "complete"}, cfg)
         return outcome
