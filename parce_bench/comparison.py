@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import logging
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
@@ -26,10 +27,12 @@ from parce_bench.evaluation import OVERALL_PAIRS, PAIR_LABELS, REGIONAL_PAIRS
 from parce_bench.navigation import NAV_BEST
 from parce_bench.registry import REGISTRIES, UnknownNameError
 from parce_bench.reports import Table
-from parce_bench.results import RESULTS_FILE
+from parce_bench.results import RESULTS_FILE, read_results
 
 NAV_KEYS = tuple(NAV_BEST)
 
+
+log = logging.getLogger("parce_bench")
 
 #: Profile fields that do not change the trained models (navigation and evaluation only).
 NOT_TRAINING_FIELDS = ("name", "trials", "eval_images")
@@ -44,14 +47,16 @@ def collect_runs(sweep_dir: str | Path) -> list[dict[str, Any]]:
     sweep_dir = Path(sweep_dir)
     if not sweep_dir.is_dir():
         raise NoResultsError(f"sweep_dir {sweep_dir} does not exist.")
-    runs = []
+    runs, failed = [], []
     for path in sorted(sweep_dir.rglob(RESULTS_FILE)):
-        try:
-            data = json.loads(path.read_text())
-        except ValueError as error:
-            raise NoResultsError(f"{path} is not valid JSON ({error}); rerun that job.") from error
+        data = read_results(path.parent)  # a corrupt file is named, never skipped silently
+        if data.get("status") == "failed":  # a job that ended with an error holds no result
+            failed.append(f"{path.parent} ({data.get('error', 'no message')})")
+            continue
         data["_folder"] = str(path.parent)
         runs.append(data)
+    if failed:
+        log.warning("Left out %d failed job(s): %s", len(failed), "; ".join(failed))
     if not runs:
         raise NoResultsError(
             f"No {RESULTS_FILE} under {sweep_dir}: nothing to report. Run a sweep first, e.g. "
@@ -145,7 +150,7 @@ def training_key(config: dict[str, Any]) -> str | None:
 def _across_trainings(
     entries: list[tuple[dict[str, Any], str | None]],
 ) -> list[int | str | None]:
-    """[trainings, success range, collision range] of one row; the ranges ("0.62–0.88") only
+    """[trainings, success range, collision range] of one row; the ranges in % ("62–88") only
     when the row pools more than one training."""
     by_training: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for entry, training in entries:
@@ -157,7 +162,7 @@ def _across_trainings(
     for key in ("success_rate", "collision_rate"):
         rates = [_weighted(group, key) for group in by_training.values()]
         known = [r for r in rates if r is not None]
-        ranges.append(f"{min(known):.2f}–{max(known):.2f}" if known else None)
+        ranges.append(f"{100 * min(known):.0f}–{100 * max(known):.0f}" if known else None)
     return ranges
 
 
@@ -196,13 +201,18 @@ def _navigation_table(runs: list[dict[str, Any]], scenario: str | None) -> Table
                 estimator,
                 mapper,
                 planner,
-                *[_weighted(entries, key) for key in NAV_KEYS],
+                *[_percent(_weighted(entries, key), key) for key in NAV_KEYS],
                 int(sum(e.get("trials", 0) for e in entries)),
                 *_across_trainings(pairs),
             ]
         )
     title = "Navigation, all scenarios" if scenario is None else f"Navigation, {scenario}"
-    return Table(title=title, columns=columns, rows=rows, best=best, digits=2)
+    return Table(title=title, columns=columns, rows=rows, best=best, digits=1)
+
+
+def _percent(value: float | None, key: str) -> float | None:
+    """Rates in %, as in the per-run navigation table; times and lengths as they are."""
+    return 100 * value if value is not None and key.endswith("_rate") else value
 
 
 def comparison_tables(runs: list[dict[str, Any]]) -> dict[str, Table]:

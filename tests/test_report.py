@@ -1,9 +1,11 @@
 """Comparison tables from a folder of run results (the report task's logic)."""
 
 import json
+from pathlib import Path
 
 import pytest
 
+from parce_bench.cache import CorruptArtifactError
 from parce_bench.comparison import NoResultsError, collect_runs, comparison_tables, plugin_label
 
 
@@ -46,8 +48,8 @@ def test_rows_per_estimator_and_planner_with_best_in_bold(tmp_path):
     nav = tables["navigation"]
     assert [row[2] for row in nav.rows] == ["baseline", "trajectory_both"]
     markdown = nav.to_markdown()
-    assert "**0.90**" in markdown and "| 0.50 |" in markdown
-    assert r"\textbf{0.90}" in nav.to_latex()
+    assert "**90.0**" in markdown and "| 50.0 |" in markdown  # rates in %
+    assert r"\textbf{90.0}" in nav.to_latex()
 
 
 def test_labels_show_non_default_parameters():
@@ -101,9 +103,23 @@ def test_a_row_pooled_over_trainings_shows_their_count_and_range(tmp_path):
     _write_run(tmp_path / "c", "none", "trajectory_both", 0.7, 0.5, seed=1, profile=profile)
     _write_run(tmp_path / "d", "none", "trajectory_both", 0.7, 0.2, seed=0, profile=one_thread)
     (row,) = comparison_tables(collect_runs(tmp_path))["navigation"].rows
-    assert row[8:] == [40, 3, "0.20–0.70", "0.10–0.10"]  # seed 0 pools to 0.7
-    assert row[3] == pytest.approx(0.525)
+    assert row[8:] == [40, 3, "20–70", "10–10"]  # seed 0 pools to 70 %
+    assert row[3] == pytest.approx(52.5)  # rates in %, as in the per-run table
 
     _write_run(tmp_path / "oracle", "none", "baseline", 0.7, 0.9, navigation={"oracle": True})
     single = {r[2]: r for r in comparison_tables(collect_runs(tmp_path))["navigation"].rows}
     assert single["baseline"][9:] == [None, None, None]  # the oracle uses no trained model
+
+
+def test_failed_jobs_are_left_out_and_a_corrupt_file_is_named(tmp_path, caplog):
+    _write_run(tmp_path / "ok", "none", "baseline", auroc=0.7, success=0.5)
+    failed = tmp_path / "failed"
+    failed.mkdir()
+    (failed / "results.json").write_text(json.dumps({"status": "failed", "error": "ConfigError"}))
+    with caplog.at_level("WARNING", logger="parce_bench"):
+        runs = collect_runs(tmp_path)
+    assert [Path(run["_folder"]).name for run in runs] == ["ok"]
+    assert "Left out 1 failed job(s)" in caplog.text and "ConfigError" in caplog.text
+    (failed / "results.json").write_text('{"status": "compl')  # cut by a killed job
+    with pytest.raises(CorruptArtifactError, match="failed/results.json is not valid JSON"):
+        collect_runs(tmp_path)
