@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from parce_bench.config import load_profile
+
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "plugin_example"
 
 
@@ -60,7 +62,12 @@ def test_plugin_installs_lists_evaluates_and_passes_its_own_tests(tmp_path, mode
     assert evaluate.returncode == 0, evaluate.stderr[-2000:]
     results = json.loads((run_dir / "results.json").read_text())
     assert results["config"]["estimator"]["name"] == "maxlogit"
-    assert 0.0 <= results["overall"]["correct_vs_ood"]["auroc"] <= 1.0
+    # the whole evaluation ran on the plugin's scores: every quick test and OOD image counted
+    quick = load_profile("quick")
+    overall = results["overall"]
+    correct, ood = overall["correct_vs_ood"]["n"]
+    assert ood == quick.ood_images and correct + overall["misclassified"] == quick.id_images // 10
+    assert 0.0 <= overall["correct_vs_ood"]["auroc"] <= 1.0
 
     own_tests = _run(
         ["-m", "pytest", "-q", "-p", "no:cacheprovider", str(source / "tests")], env, tmp_path
