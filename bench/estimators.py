@@ -6,7 +6,7 @@
 Speed: latency per frame at batch size 1 (median over ``--frames`` frames) and throughput at
 batch size 64 (frames per second, best of ``--repeats``), each also as a ratio to ``softmax``
 measured in the same run, with ``torch.get_num_threads()`` printed beside them. Quality: the
-evaluation tables (DESIGN §4 metrics) of every plugin on the same data and models. The
+evaluation tables (KS, AUROC, FPR@95TPR) of every plugin on the same data and models. The
 plugins are fitted with their default parameters (fits are cached like in ``task=evaluate``).
 """
 

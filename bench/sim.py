@@ -5,8 +5,8 @@
 Every figure is printed beside a baseline measured in the same run on the same machine (so
 the ratios, not the absolute numbers, carry over between machines):
 
-* render: our lunar frame (heightfield + texture + shadows + objects) vs a bare scene of a
-  flat plane, a Husky and a box (DESIGN §7's reference scene) at the same image size;
+* render: our lunar frame (heightfield + texture + shadows + objects) vs a bare reference
+  scene (a flat plane, a Husky and a box) at the same image size;
 * physics: an episode of our env's steps (camera off) vs a Husky on a plane at 240 Hz;
 * dataset: accepted images per second vs raw renders per second of the same worlds.
 """

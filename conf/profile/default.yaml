@@ -1,4 +1,4 @@
-# The default benchmark on a 2-core CPU (DESIGN §7): 96×128 images.
+# The default benchmark on a 2-core CPU: 96×128 images, data + training within about 15 min.
 name: default
 image_height: 96
 image_width: 128
