@@ -33,8 +33,12 @@ class EnsembleParams:
     seed: int = 1000
 
     def __post_init__(self) -> None:
-        if self.members < 1:
-            raise ValueError(f"members must be ≥ 1, got {self.members}.")
+        # checked when created, not when the extra members start training
+        for key in ("members", "epochs", "batch_size", "patience"):
+            if getattr(self, key) < 1:
+                raise ValueError(f"ensemble needs {key} ≥ 1, got {getattr(self, key)}.")
+        if not 0 <= self.seed < 2**32:
+            raise ValueError(f"ensemble needs a seed in [0, 2**32), got {self.seed}.")
 
 
 class EnsembleEstimator(OverallEstimator):

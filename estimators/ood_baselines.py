@@ -356,6 +356,7 @@ class MCDropoutParams:
 
     def __post_init__(self) -> None:
         _require(self.samples >= 1, f"mc_dropout needs samples ≥ 1, got {self.samples}.")
+        _require(0 <= self.seed < 2**32, f"mc_dropout needs a seed in [0, 2**32), got {self.seed}.")
 
 
 class MCDropoutEstimator(PytorchOODEstimator):

@@ -72,6 +72,7 @@ def _json_default(value: Any) -> Any:
 
 
 def file_sha256(path: Path) -> str:
+    """Hex SHA-256 of a file, read in 1 MiB chunks (the manifest's checksum)."""
     digest = hashlib.sha256()
     with open(path, "rb") as handle:
         for chunk in iter(lambda: handle.read(1 << 20), b""):
@@ -80,6 +81,7 @@ def file_sha256(path: Path) -> str:
 
 
 def package_versions() -> dict[str, str]:
+    """Versions of the packages an artifact depends on, recorded in its manifest."""
     out = {"python": platform.python_version()}
     for name in ("parce_bench", "torch", "numpy", "pybullet", "scikit-learn", "pytorch-ood"):
         try:
@@ -112,10 +114,12 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
 
 
 def atomic_write_json(path: str | Path, data: Any) -> Path:
+    """:func:`atomic_write_text` of ``data`` as indented JSON (numpy values converted)."""
     return atomic_write_text(path, json.dumps(data, indent=2, default=_json_default) + "\n")
 
 
 def atomic_torch_save(obj: Any, path: str | Path) -> Path:
+    """``torch.save`` to ``path`` atomically: readers see the old or the new file."""
     with _atomic_path(Path(path)) as tmp:
         torch.save(obj, tmp)
     return Path(path)
@@ -132,6 +136,8 @@ def save_arrays(path: str | Path, **arrays: np.ndarray) -> Path:
 
 
 def load_arrays(path: str | Path) -> dict[str, np.ndarray]:
+    """Arrays saved by :func:`save_arrays`; a cut or altered file raises
+    :class:`CorruptArtifactError` naming it."""
     try:
         with np.load(Path(path), allow_pickle=False) as data:
             return {name: data[name] for name in data.files}

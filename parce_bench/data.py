@@ -63,6 +63,7 @@ class ImageSet:
         return int(self.images.shape[1]), int(self.images.shape[2])
 
     def subset(self, index: np.ndarray | slice) -> ImageSet:
+        """The images (labels, masks) at ``index``, as a new set."""
         return ImageSet(
             images=self.images[index],
             labels=self.labels[index],
@@ -71,6 +72,7 @@ class ImageSet:
         )
 
     def save(self, path: str | Path) -> Path:
+        """Save as one ``.npz`` (no pickled objects); returns ``path``."""
         arrays = {"images": self.images, "labels": self.labels}
         if self.masks is not None:
             arrays["masks"] = self.masks
@@ -79,6 +81,7 @@ class ImageSet:
 
     @classmethod
     def load(cls, path: str | Path) -> ImageSet:
+        """Load a set saved by :meth:`save`."""
         arrays = load_arrays(path)
         return cls(
             images=arrays["images"],

@@ -173,6 +173,8 @@ class SamplingPlannerParams:
 
     def __post_init__(self) -> None:
         rules = {  # field: (holds, the rule as the message states it)
+            "alpha": (0 < self.alpha <= 1, "in (0, 1]"),
+            "beta": (0 < self.beta <= 1, "in (0, 1]"),
             "n_paths": (self.n_paths >= 1, "≥ 1"),
             "horizon": (self.horizon >= 1, "≥ 1"),
             "v_max": (self.v_max >= self.v_min, "≥ v_min"),

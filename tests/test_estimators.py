@@ -225,6 +225,8 @@ def test_bad_parameters_fail_clearly():
         ("react", {"percentile": 0.0}, "react needs percentile in"),
         ("odin", {"eps": -0.1}, "odin needs temperature > 0 and eps ≥ 0"),
         ("mc_dropout", {"samples": 0}, "mc_dropout needs samples ≥ 1"),
+        ("mc_dropout", {"seed": 2**70}, r"mc_dropout needs a seed in \[0, 2\*\*32\)"),
+        ("ensemble", {"epochs": 0}, "ensemble needs epochs ≥ 1"),
     ],
 )
 def test_baseline_parameters_are_range_checked_when_created(name, bad, message):

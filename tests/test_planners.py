@@ -388,6 +388,8 @@ def test_planner_parameters_are_checked_and_setup_is_required():
         planners.create("baseline", n_paths=0)
     with pytest.raises(ValueError, match="lookahead"):
         planners.create("trajectory_both", lookahead=-1.0)
+    with pytest.raises(ValueError, match=r"alpha=2.0 \(must be in \(0, 1\]\)"):
+        planners.create("baseline", alpha=2.0)  # at creation, not at setup
     with pytest.raises(ValueError, match="silent_map_cooldown"):
         planners.create("trajectory_both", silent_map_cooldown=-1)
     with pytest.raises(TypeError, match="no parameter"):

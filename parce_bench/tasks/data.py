@@ -97,6 +97,7 @@ def format_summary(summary: dict) -> str:
 
 
 def run(cfg: DictConfig, ctx: RunContext) -> dict[str, ImageSet]:
+    """Render (or load from the cache) the dataset; write previews and results.json ``data``."""
     splits = dataset_from_config(cfg, ctx.profile, ctx.cache)
     summary = summarize(splits)
     print(format_summary(summary))

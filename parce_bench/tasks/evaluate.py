@@ -83,4 +83,5 @@ def evaluate(cfg: DictConfig, ctx: RunContext, perception: Perception) -> dict[s
 
 
 def run(cfg: DictConfig, ctx: RunContext) -> dict[str, Any]:
+    """Fit the chosen estimator and mapper (cached) and evaluate them; see the module."""
     return evaluate(cfg, ctx, prepare_perception(cfg, ctx))

@@ -8,6 +8,7 @@ from parce_bench.app import known_names
 
 
 def run(cfg: DictConfig, ctx: object) -> list[str]:
+    """Print every selectable name: plugins, presets and tasks, one ``<group> <name>`` a line."""
     lines = [
         f"{kind} {name}"
         for kind in ("estimator", "mapper", "planner", "scenario", "profile", "task")

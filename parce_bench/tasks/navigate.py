@@ -143,6 +143,7 @@ def attach(
 
 
 def run(cfg: DictConfig, ctx: Any) -> dict[str, Any]:
+    """Run the trials not logged yet, then write results, tables, plots (see the module)."""
     nav = to_dataclass(cfg.get("navigation"), NavigationConfig, "navigation")
     planner = make_planner(cfg)
     name = planner_name(planner)

@@ -24,6 +24,7 @@ STAGES = ("data", "train", "evaluate", "navigate")
 
 
 def run(cfg: DictConfig, ctx: RunContext) -> dict[str, float]:
+    """Run the four stages in one process, then the tables; returns seconds per stage."""
     stage_seconds: dict[str, float] = {}
     for stage in STAGES:
         start = time.perf_counter()

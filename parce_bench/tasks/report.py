@@ -12,6 +12,7 @@ from parce_bench.tasks import RunContext
 
 
 def run(cfg: DictConfig, ctx: RunContext) -> dict[str, str]:
+    """Comparison tables of every results.json under ``sweep_dir`` (``report/``)."""
     if not cfg.get("sweep_dir"):
         raise ConfigError(
             "task=report needs sweep_dir=<multirun folder>, e.g. "

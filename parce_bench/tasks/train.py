@@ -17,6 +17,7 @@ from parce_bench.training import accuracy, load_models
 
 
 def run(cfg: DictConfig, ctx: RunContext) -> dict[str, Any]:
+    """Train (or load from the cache) the classifier, autoencoder and inpainter."""
     splits = load_splits_for(cfg, ctx)
     models = load_models(ctx.profile, int(cfg.seed), splits, ctx.cache)
     test = splits["test"]
