@@ -75,8 +75,9 @@ def test_evaluate_writes_the_design_schema(tmp_path, quick_dataset, quick_profil
     assert (again.mapper.map(images) == perception.mapper.map(images)).all()
 
 
-def test_task_evaluate_through_the_command_line(tmp_path, models):
-    """``python -m parce_bench task=evaluate`` on the quick profile (data + models cached)."""
+def test_task_evaluate_through_the_command_line(tmp_path, models, quick_dataset, quick_profile):
+    """``python -m parce_bench task=evaluate`` on the quick profile (data + models cached): the
+    numbers it writes are those of the same plugins evaluated in this process."""
     result = run_cli(
         "task=evaluate",
         "profile=quick",
@@ -93,6 +94,22 @@ def test_task_evaluate_through_the_command_line(tmp_path, models):
     assert results["config"]["estimator"] == {"name": "knn", "k": 5}
     _check_pair(results["overall"]["correct_vs_ood"])
     _check_pair(results["regional"]["id_vs_unfamiliar"])
+    from parce_bench.evaluation import evaluate_overall, evaluate_regional
+    from parce_bench.registry import estimators, mappers
+
+    train, holdout = quick_dataset["train"], quick_dataset["holdout"]
+    test, ood = evaluation_splits(quick_dataset, quick_profile.eval_images)
+    knn = estimators.create("knn", k=5).fit(models, train, holdout)
+    overall, _ = evaluate_overall(knn, models.classifier, test, ood)
+    regional, _, _ = evaluate_regional(
+        mappers.create("padim").fit(models, train, holdout), test, ood
+    )
+    for section, expected in (("overall", overall), ("regional", regional)):
+        for pair in ("correct_vs_ood", "id_vs_unfamiliar"):
+            if pair in expected:
+                for key in ("ks", "auroc", "fpr95"):
+                    written = results[section][pair][key]
+                    assert written == pytest.approx(expected[pair][key], abs=1e-9), (pair, key)
 
 
 def test_bad_plugin_value_is_a_config_error(tmp_path, quick_dataset, quick_profile):
