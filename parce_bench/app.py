@@ -103,37 +103,72 @@ def check_overrides(overrides: list[str]) -> str | None:
     return None
 
 
-#: Jobs of a sweep whose configs are checked before the first starts (beyond it, the rest are
-#: checked by each job as it starts).
-MAX_CHECKED_JOBS = 256
+#: Most job configs a sweep's pre-check composes (each takes about 0.2 s).
+MAX_CHECKED_JOBS = 64
 
 
-def check_sweep_values(overrides: list[str]) -> str | None:
-    """For a ``-m`` sweep: compose each job's config and check its values (plugin parameters,
+def sweep_jobs_to_check(axes: dict[str, list[str]]) -> list[list[str]]:
+    """Job override lists that cover every value of a sweep at a cost of a sum, not a product:
+    every combination of the group choices (estimator, mapper, planner, scenario, profile,
+    task — a parameter's meaning depends on them) with the other keys at their first value,
+    then every other value of each other key with everything else at its first."""
+    groups = {
+        k: v for k, v in axes.items() if k.lstrip("+~") in (*REGISTRIES, *PRESET_GROUPS, "task")
+    }
+    others = {k: v for k, v in axes.items() if k not in groups}
+    first = [f"{k}={v[0]}" for k, v in others.items()]
+    jobs = [
+        [f"{k}={v}" for k, v in zip(groups, choice, strict=True)] + first
+        for choice in itertools.product(*groups.values())
+    ]
+    base = [f"{k}={v[0]}" for k, v in groups.items()]
+    for key, values in others.items():
+        rest = [f"{k}={v[0]}" for k, v in others.items() if k != key]
+        jobs += [[*base, f"{key}={value}", *rest] for value in values[1:]]
+    return jobs
+
+
+def check_sweep_values(arguments: list[str]) -> str | None:
+    """For a ``-m`` sweep: compose job configs and check their values (plugin parameters,
     profile, navigation, settings: :func:`parce_bench.tasks.check_config`), so a bad value
-    fails before any job starts instead of ending the sweep halfway. The first error, or None."""
+    fails before any job starts instead of ending the sweep halfway. The first error, or None.
+
+    Anything this cannot decide here — another config (``-cn``, ``-cp``, ``-cd``), a ``glob``,
+    a value that needs the running job (``${hydra:job.num}``), an override Hydra itself
+    refuses — is left to Hydra and to each job, which runs the same check when it starts.
+    """
     from hydra import compose, initialize_config_module
+    from hydra._internal.utils import get_args_parser
     from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import HydraException
+    from omegaconf.errors import OmegaConfBaseException
 
     from parce_bench.tasks import USER_ERRORS, check_config
 
-    axes = []
-    for override in OverridesParser.create().parse_overrides(overrides):
-        if override.is_hydra_override():
-            continue
-        key = override.get_key_element()
-        values = (
-            list(override.sweep_string_iterator())
-            if override.is_sweep_override()
-            else [override.get_value_element_as_str()]
-        )
-        axes.append([f"{key}={value}" for value in values])
+    args = get_args_parser().parse_args(arguments)
+    if args.config_name or args.config_path or args.config_dir or args.cfg or args.info:
+        return None
+    axes: dict[str, list[str]] = {}
+    try:
+        for override in OverridesParser.create().parse_overrides(args.overrides):
+            if override.is_hydra_override():
+                continue
+            axes[override.get_key_element()] = (
+                list(override.sweep_string_iterator())
+                if override.is_sweep_override()
+                else [override.get_value_element_as_str()]
+            )
+    except HydraException:  # e.g. a glob, which needs Hydra's config loader
+        return None
     with initialize_config_module("parce_bench.conf", version_base="1.3"):
-        for job in itertools.islice(itertools.product(*axes), MAX_CHECKED_JOBS):
+        for job in sweep_jobs_to_check(axes)[:MAX_CHECKED_JOBS]:
             try:
-                check_config(compose("config", overrides=list(job)))
+                check_config(compose("config", overrides=job))
             except USER_ERRORS as error:
-                return f"{error} (sweep job: {' '.join(job) or 'defaults'}; no job was started)"
+                shown = " ".join(job) or "defaults"
+                return f"{error} (sweep job: {shown}; no job was started)"
+            except (HydraException, OmegaConfBaseException):
+                continue  # Hydra reports it in its own words when the sweep starts
     return None
 
 
@@ -150,7 +185,7 @@ def main() -> None:
     error = check_overrides(arguments)
     register_configs()
     if error is None and {"-m", "--multirun"} & set(arguments):
-        error = check_sweep_values([a for a in arguments if not a.startswith("-")])
+        error = check_sweep_values(arguments)
     if error is not None:
         print(f"parce_bench: error: {error}", file=sys.stderr)
         raise SystemExit(2)

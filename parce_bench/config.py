@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import numbers
+import types
 import typing
 from dataclasses import dataclass
 from importlib import resources
@@ -37,28 +38,34 @@ def preset_names(group: str) -> list[str]:
 def check_field_types(cls: type, values: dict[str, Any], prefix: str) -> None:
     """Refuse values whose type does not match the field's annotation in the dataclass ``cls``.
 
-    ``int`` fields take whole numbers (not ``True``/``False``), ``float`` fields numbers,
-    ``bool`` fields booleans, ``str`` fields strings, ``X | None`` also None (a TypeError
-    otherwise); a NaN or infinite float is a ValueError. Fields of other types (lists,
-    tuples, ...) are left to the dataclass's own checks. Messages read
-    ``f"{prefix}{field} must be ..."``. Hydra's schema checks the types of config nodes;
-    this does the same for dataclasses built in Python.
+    ``int`` fields take whole numbers (not ``True``/``False``), ``float`` fields (and
+    ``int | float``) numbers, ``bool`` fields booleans, ``str`` fields strings, ``X | None``
+    also None (a TypeError otherwise); a NaN or infinite float is a ValueError. Fields of other
+    types (lists, tuples, classes, ...) are left to the dataclass's own checks, as is every
+    field when the annotations cannot be resolved (e.g. a class local to a function).
+    Messages read ``f"{prefix}{field} must be ..."``. Hydra's schema checks the types of
+    config nodes; this does the same for dataclasses built in Python.
     """
-    hints = typing.get_type_hints(cls)
+    try:
+        hints = typing.get_type_hints(cls)
+    except (NameError, TypeError):
+        return
     for key, value in values.items():
-        kinds = typing.get_args(hints[key]) or (hints[key],)
+        hint = hints.get(key)
+        union = typing.get_origin(hint) in (typing.Union, types.UnionType)
+        kinds = typing.get_args(hint) if union else (hint,)
         if value is None and type(None) in kinds:
             continue
+        is_bool = isinstance(value, bool | np.bool_)
         if bool in kinds:
-            ok, wanted = isinstance(value, bool | np.bool_), "True or False"
-        elif int in kinds:
-            ok = isinstance(value, numbers.Integral) and not isinstance(value, bool | np.bool_)
-            wanted = "a whole number"
+            ok, wanted = is_bool, "True or False"
         elif float in kinds:
-            ok = isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_)
+            ok = isinstance(value, numbers.Real) and not is_bool
             if ok and not math.isfinite(value):  # a number, but no usable one
                 raise ValueError(f"{prefix}{key} must be a finite number, got {value}.")
             wanted = "a number"
+        elif int in kinds:
+            ok, wanted = isinstance(value, numbers.Integral) and not is_bool, "a whole number"
         elif str in kinds:
             ok, wanted = isinstance(value, str), "a string"
         else:

@@ -98,7 +98,7 @@ class Plugin(ABC):  # noqa: B024 - abstract through its subclasses
         # types first: the Params' own range checks would fail on a wrong type with
         # Python's comparison error instead of naming the parameter
         values = {f.name: getattr(params, f.name) for f in dataclasses.fields(params)}
-        check_field_types(self.Params, {**values, **overrides}, f"{name} parameter ")
+        check_field_types(type(params), {**values, **overrides}, f"{name} parameter ")
         self.params = dataclasses.replace(params, **overrides)
 
     def get_params(self) -> dict[str, Any]:
@@ -243,19 +243,18 @@ def check_fit_inputs(
                 f"{owner}.fit: {split} must be an ImageSet (images, labels, class_names), "
                 f"got {type(data).__name__}."
             )
-        if len(data) == 0:
-            raise ValueError(f"{owner}.fit: the {split} split is empty.")
         size = tuple(data.images.shape[1:3])
         if models.image_size is not None and size != tuple(models.image_size):
             raise ImageInputError(
                 f"{owner}.fit: {split} images are {size[0]}×{size[1]}, but the models were "
                 f"trained on {models.image_size[0]}×{models.image_size[1]}."
             )
-        classes = len(models.class_names) or len(data.class_names)
-        outside = (data.labels < 0) | (data.labels >= classes)
+        classes = len(models.class_names) or len(data.class_names)  # 0: not named
+        outside = (data.labels < 0) | ((data.labels >= classes) if classes else False)
         if outside.any():
+            known = f"0..{classes - 1}" if classes else "≥ 0"
             raise ValueError(
-                f"{owner}.fit: {split} must hold ID images with labels 0..{classes - 1}; "
+                f"{owner}.fit: {split} must hold ID images with labels {known}; "
                 f"{int(outside.sum())} of {len(data)} labels are outside (OOD images are "
                 "labelled -1 and belong in no fit split)."
             )

@@ -1,4 +1,4 @@
-"""``results.json``: the machine-readable contract of a run folder (DESIGN §6).
+"""``results.json``: the machine-readable contract of a run folder (keys: README, Design).
 
 Tasks add their sections (``overall``, ``regional``, ``navigation``, ...) with
 :func:`update_results`; the composed config is always stored under ``config``. Writes are

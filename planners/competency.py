@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from parce_bench.config import ConfigError
 from parce_bench.interfaces import OverallEstimator, RegionalMapper
 
 PROBABILISTIC_THRESHOLD = 0.8
@@ -68,12 +69,18 @@ class ModelCompetency(CompetencySource):
 
     def _overall(self, observation: dict[str, Any]) -> float:
         if self.estimator is None:
-            raise ValueError("This planner needs an overall estimator; choose one (estimator=...).")
+            raise ConfigError(
+                "This planner needs an overall estimator: choose one (estimator=...), and a "
+                "plugin planner that reads it sets uses_overall = True."
+            )
         return float(self.estimator.score(observation["image"][None])[0])
 
     def _regional(self, observation: dict[str, Any]) -> np.ndarray:
         if self.mapper is None:
-            raise ValueError("This planner needs a regional mapper; choose one (mapper=...).")
+            raise ConfigError(
+                "This planner needs a regional mapper: choose one (mapper=...), and a plugin "
+                "planner that reads it sets uses_regional = True."
+            )
         return self.mapper.map(observation["image"][None])[0]
 
 

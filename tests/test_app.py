@@ -178,6 +178,17 @@ def test_a_run_that_fails_is_marked_failed(tmp_path):
     assert "Traceback" not in result.stderr
     results = json.loads((run / "results.json").read_text())
     assert results["status"] == "failed" and "exceeds" in results["error"]
+    fixed = run_cli(
+        "task=evaluate",
+        "profile=quick",
+        "estimator=none",
+        "mapper=none",
+        f"hydra.run.dir={run}",
+        cwd=tmp_path,
+    )
+    assert fixed.returncode == 0, fixed.stderr[-2000:]
+    results = json.loads((run / "results.json").read_text())
+    assert results["status"] == "complete" and results["error"] is None  # not the old one
 
 
 def test_joblib_sweep_runs_every_job(tmp_path):
@@ -279,3 +290,42 @@ def test_preset_names_are_listed_in_one_place():
     assert config.preset_names("no_such_group") == []
     with pytest.raises(ConfigError, match="known profiles: default, paper, quick."):
         load_profile("quik")
+
+
+def test_a_sweep_check_covers_every_value_at_the_cost_of_a_sum():
+    jobs = app.sweep_jobs_to_check(
+        {
+            "estimator": ["knn", "energy"],
+            "mapper": ["parce"],
+            "seed": ["0", "1", "2"],
+            "trials": ["1", "2"],
+        }
+    )
+    assert len(jobs) == 2 + 2 + 1  # 2 group combinations, then 2 more seeds and 1 more trials
+    assert ["estimator=energy", "mapper=parce", "seed=0", "trials=1"] in jobs
+    assert {o for job in jobs for o in job} == {
+        "estimator=knn",
+        "estimator=energy",
+        "mapper=parce",
+        "seed=0",
+        "seed=1",
+        "seed=2",
+        "trials=1",
+        "trials=2",
+    }
+
+
+def test_sweeps_the_check_cannot_compose_are_left_to_hydra(tmp_path):
+    """A glob and a value that needs the running job (``${hydra:job.num}``) still run."""
+    result = run_cli(
+        "-m",
+        "task=list",
+        "estimator=glob(kn*)",
+        "navigation.first_trial=${hydra:job.num}",
+        "hydra.sweep.dir=sweep",
+        cwd=tmp_path,
+    )
+    assert result.returncode == 0, result.stderr
+    assert sorted(p.name for p in (tmp_path / "sweep").iterdir() if p.is_dir())[0].startswith(
+        "estimator=knn"
+    )

@@ -195,3 +195,45 @@ def test_load_needs_the_models_and_a_plugin_file(tmp_path):
     with pytest.raises(CorruptArtifactError, match="not a plugin saved by"):
         Fits.load(tmp_path / "other.pt", models)
     assert Fits.load(path, models).score(split.images).shape == (4,)
+
+
+def test_parameter_types_beyond_the_scalars_are_left_to_the_plugin():
+    """Lists, tuples, ``int | float`` and a subclass of the Params: accepted as before."""
+    from dataclasses import dataclass, field
+
+    from parce_bench.interfaces import OverallEstimator
+
+    @dataclass
+    class RichParams:
+        weights: list[float] = field(default_factory=lambda: [1.0, 2.0])
+        size: tuple[int, int] = (3, 4)
+        scale: int | float = 0.5
+
+    class Rich(OverallEstimator):
+        Params = RichParams
+        requires_fit = False
+
+        def _score(self, x):
+            return x.mean(dim=(1, 2, 3))
+
+    @dataclass
+    class MoreParams(RichParams):
+        extra: int = 1
+
+    assert Rich().params.weights == [1.0, 2.0] and Rich(scale=2).params.scale == 2
+    assert Rich(MoreParams(extra=3)).params.extra == 3
+    with pytest.raises(TypeError, match="scale must be a number, got 'x'"):
+        Rich(scale="x")
+
+
+def test_fit_accepts_models_and_data_that_name_no_classes():
+    import torch
+
+    from parce_bench.data import ImageSet
+    from parce_bench.interfaces import PerceptionModels
+
+    models = PerceptionModels(torch.nn.Identity())  # no class names, no image size
+    data = ImageSet(np.zeros((4, 8, 8, 3), np.uint8), np.array([0, 1, 0, 1]))
+    assert estimators.create("none").fit(models, data, data).is_fitted
+    with pytest.raises(ValueError, match="labels ≥ 0; 1 of 4"):
+        estimators.create("none").fit(models, data, ImageSet(data.images, [0, 1, -1, 1]))

@@ -175,7 +175,7 @@ def run_task(cfg: DictConfig) -> object:
         module = importlib.import_module(TASKS[name])
         if name in RESULT_TASKS:
             # a rerun into the same folder starts over unless the earlier run completed
-            update_results(ctx.output_dir, {"status": "running"}, cfg)
+            update_results(ctx.output_dir, {"status": "running", "error": None}, cfg)
         try:
             outcome = module.run(cfg, ctx)
         except Exception as error:  # the folder must not claim a run that ended
