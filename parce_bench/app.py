@@ -95,6 +95,13 @@ def check_overrides(overrides: list[str]) -> str | None:
         if key not in (*REGISTRIES, *PRESET_GROUPS, "task"):
             continue
         known = known_names(key)
+        if value.strip().startswith("["):  # Hydra would merge the presets into one node
+            names = value.strip().strip("[]")
+            several = f"-m {key}={names}"
+            if key == "scenario":  # one run can take several: all.yaml's list of names
+                several = f"scenario.names=[{names}] (one run), or {several} (a sweep)"
+            choices = ", ".join(known)
+            return f"{key}={value}: choose one name (known: {choices}); for several: {several}."
         for choice in _choices(value):
             if choice == "null" and key != "task":  # Hydra's own error would be a traceback
                 return f"{key}=null: choose one of {', '.join(known)}."

@@ -141,6 +141,8 @@ def test_null_groups_unknown_top_level_keys_and_stray_nodes_are_one_clear_line(t
         assert result.returncode == 2 and message in result.stderr, (args, result.stderr)
         assert "Traceback" not in result.stderr
     assert "scenario=null: choose one of all, astro1" in check_overrides(["scenario=null"])
+    listed = check_overrides(["scenario=[astro1,habitat1]"])
+    assert "choose one name" in listed and "scenario.names=[astro1,habitat1] (one run)" in listed
     register_configs()
     with initialize_config_module(config_module="parce_bench.conf", version_base="1.3"):
         for override, message in [
