@@ -89,7 +89,7 @@ class Plugin(ABC):  # noqa: B024 - abstract through its subclasses
                 f"{name} takes a {self.Params.__name__} (or a dict, or keyword arguments), "
                 f"got {type(params).__name__}."
             )
-        known = {f.name for f in dataclasses.fields(self.Params)}
+        known = {f.name for f in dataclasses.fields(params)}  # a Params subclass adds fields
         unknown = set(overrides) - known
         if unknown:
             raise TypeError(

@@ -372,7 +372,7 @@ class SamplingPlanner(Planner):
             )
         size = (self.camera_.height, self.camera_.width)
         for key in ("image", "unfamiliar_mask"):
-            shape = np.shape(observation.get(key, np.empty(size)))
+            shape = np.shape(observation[key]) if key in observation else size
             if tuple(shape[:2]) != size:
                 raise ValueError(
                     f"{name}.plan: observation['{key}'] is shaped {shape}, but the camera "

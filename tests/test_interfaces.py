@@ -222,6 +222,7 @@ def test_parameter_types_beyond_the_scalars_are_left_to_the_plugin():
 
     assert Rich().params.weights == [1.0, 2.0] and Rich(scale=2).params.scale == 2
     assert Rich(MoreParams(extra=3)).params.extra == 3
+    assert Rich(MoreParams(), extra=4).params.extra == 4  # its own fields are parameters too
     with pytest.raises(TypeError, match="scale must be a number, got 'x'"):
         Rich(scale="x")
 

@@ -121,9 +121,10 @@ def check_config(cfg: DictConfig) -> None:
     from parce_bench.perception import plugin_from_config
     from parce_bench.registry import REGISTRIES
 
-    unknown = sorted(set(cfg) - top_level_keys())
+    known = top_level_keys()
+    unknown = sorted(set(cfg) - known)
     if unknown:
-        raise ConfigError(f"Unknown top-level key(s) {unknown}; known: {sorted(top_level_keys())}.")
+        raise ConfigError(f"Unknown top-level key(s) {unknown}; known: {sorted(known)}.")
     to_dataclass(cfg.get("profile"), ProfileConfig, "profile")
     for key, minimum in (("seed", 0), ("trials", 1), ("torch_threads", 1)):
         integer_setting(cfg, key, minimum)
