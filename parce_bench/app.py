@@ -27,6 +27,14 @@ log = logging.getLogger("parce_bench")
 PRESET_GROUPS = ("scenario", "profile")
 #: Longest sweep job folder name in bytes (file systems allow 255).
 MAX_JOB_DIR_BYTES = 200
+#: Hydra settings for ``task=list``, which writes nothing: without them every listing would
+#: leave an ``outputs/<date>/<time>/`` folder holding Hydra's config copy and an empty log.
+NO_OUTPUT_OVERRIDES = {
+    "hydra.run.dir": ".",
+    "hydra.output_subdir": "null",
+    "hydra/job_logging": "disabled",
+    "hydra/hydra_logging": "disabled",
+}
 
 
 def job_dir_name(overrides: str) -> str:
@@ -186,6 +194,15 @@ def _entry(cfg: DictConfig) -> object:
     return run_task(cfg)
 
 
+def no_output_overrides(arguments: list[str]) -> list[str]:
+    """The :data:`NO_OUTPUT_OVERRIDES` a single ``task=list`` run needs and was not given."""
+    tasks = [a.partition("=")[2] for a in arguments if a.startswith("task=")]
+    if not tasks or tasks[-1] != "list" or {"-m", "--multirun"} & set(arguments):
+        return []
+    given = {a.partition("=")[0].lstrip("+~") for a in arguments}
+    return [f"{key}={value}" for key, value in NO_OUTPUT_OVERRIDES.items() if key not in given]
+
+
 def main() -> None:
     """Console entry point (``python -m parce_bench`` / ``parce-bench``)."""
     arguments = sys.argv[1:]
@@ -196,4 +213,5 @@ def main() -> None:
     if error is not None:
         print(f"parce_bench: error: {error}", file=sys.stderr)
         raise SystemExit(2)
+    sys.argv += no_output_overrides(arguments)
     _entry()

@@ -27,6 +27,7 @@ def test_task_list_prints_every_registered_name(tmp_path):
         for name in registry.names():
             assert f"{kind} {name}" in lines
     assert {"profile quick", "profile default", "task pipeline"} <= lines
+    assert list(tmp_path.iterdir()) == []  # a listing leaves no Hydra outputs/ folder behind
 
 
 def test_unknown_name_fails_with_known_names(tmp_path):
