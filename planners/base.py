@@ -47,7 +47,7 @@ from .projection import (
     mirror_above_horizon,
     to_rover_frame,
 )
-from .safe import safe_manoeuvre, safe_turn_direction
+from .safe import backup_is_blocked, safe_manoeuvre, safe_turn_direction
 from .sampler import sample_commands
 from .stall import StallDetector, ground_ahead
 
@@ -132,6 +132,11 @@ class SamplingPlannerParams:
             the map cannot place usually stays in view after backing off, and backing off
             again and again from the habitat 15–19 m away ate 6–10 s of habitat1's 90 s.
             0 = respond every time.
+        backup_checks_memory: before the safe manoeuvre's blind backup, the trajectory
+            planners check the ground behind the rover against the memory
+            (:func:`.safe.backup_is_blocked`) and, when it holds remembered unfamiliar
+            ground, turn in place for the whole manoeuvre instead; False = always back up,
+            as the paper does.
     """
 
     n_paths: int = 128
@@ -170,6 +175,7 @@ class SamplingPlannerParams:
     silent_map_response: bool = False
     silent_overall_threshold: float | None = None
     silent_map_cooldown: int = 0
+    backup_checks_memory: bool = False
 
     def __post_init__(self) -> None:
         rules = {  # field: (holds, the rule as the message states it)
@@ -483,15 +489,21 @@ class SamplingPlanner(Planner):
             info.get("map"), self.regional_threshold_, self.last_turn_, float(np.sign(bearing))
         )
         self.last_turn_ = direction
-        plan = safe_manoeuvre(
-            state,
-            self.dynamics_,
-            direction,
-            top_speed=self.params.v_max,
-            turn_rate=self.params.omega_max,
-            backup_time=self.params.backup_time,
-            turn_time=self.params.safe_turn_time,
-        )
+        p = self.params
+        manoeuvre = {
+            "top_speed": p.v_max,
+            "turn_rate": p.omega_max,
+            "backup_time": p.backup_time,
+            "turn_time": p.safe_turn_time,
+        }
+        plan = safe_manoeuvre(state, self.dynamics_, direction, **manoeuvre)
+        if p.backup_checks_memory and self.remembers_low_ground and len(self.memory_):
+            backup = plan.states[: round(p.backup_time / self.dynamics_.dt) + 1]
+            length, width = self.rover_length_, self.rover_width_
+            if backup_is_blocked(self.memory_, state, backup, length, width, p.clearance):
+                info["backup_blocked"] = True
+                manoeuvre.update(backup_time=0.0, turn_time=p.backup_time + p.safe_turn_time)
+                plan = safe_manoeuvre(state, self.dynamics_, direction, **manoeuvre)
         plan.info.update(info)
         return plan
 

@@ -54,6 +54,11 @@ class GroundMemory:
     def __len__(self) -> int:
         return len(self.last_seen)
 
+    def holds_any(self, points: np.ndarray) -> bool:
+        """Whether any world point ``(M, 2)`` lies in a remembered cell."""
+        cells = np.floor(np.asarray(points) / self.cell).astype(np.int64)
+        return any((int(i), int(j)) in self.last_seen for i, j in cells)
+
     def cells(self, keep_clear: np.ndarray | None = None, radius: float = 0.0) -> np.ndarray:
         """Remembered cells ``(M, 2)`` (grid indices ``floor(xy / cell)``), without those
         within ``radius`` of ``keep_clear`` when given."""
@@ -77,6 +82,20 @@ class GroundMemory:
         grid, low = inflated_grid(cells, path_cells.reshape(-1, 2), radius, self.cell)
         index = path_cells - low
         return grid[index[..., 0], index[..., 1]].any(axis=1)
+
+
+def ground_box(
+    state: np.ndarray, near: float, far: float, width: float, along: int, across: int
+) -> np.ndarray:
+    """World points ``(along · across, 2)`` on a grid over the rover-frame box ``near ≤
+    forward ≤ far`` (negative = behind the rover's centre), ``|left| ≤ width / 2``."""
+    forward, left = np.meshgrid(
+        np.linspace(near, far, along), np.linspace(-width / 2, width / 2, across)
+    )
+    cos, sin = np.cos(state[2]), np.sin(state[2])
+    x = state[0] + cos * forward - sin * left
+    y = state[1] + sin * forward + cos * left
+    return np.stack([x.ravel(), y.ravel()], axis=1)
 
 
 def inflated_grid(

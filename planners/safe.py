@@ -5,6 +5,10 @@ competent pixel (the whole map is low) — or there is no map — the rover keep
 way it turned last time, so repeated safe responses sweep the view round instead of rocking
 back and forth; with no previous turn it turns toward the goal. (The reference turned right
 whenever the map was all zero.)
+
+The camera looks ahead, so the backup is blind. With a memory of unfamiliar ground
+(:mod:`.memory`) the planner can check the ground it would back over
+(:func:`backup_is_blocked`) and turn in place for the whole manoeuvre instead.
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ import numpy as np
 from parce_bench.interfaces import Plan
 
 from .dynamics import Dynamics
+from .memory import GroundMemory, ground_box
 
 LEFT, RIGHT = 1.0, -1.0  # signs of ω: positive turns left (counter-clockwise)
 
@@ -52,10 +57,33 @@ def safe_manoeuvre(
     turn_time: float = 1.0,
 ) -> Plan:
     """Back up at ``top_speed / 2`` for ``backup_time``, then turn in place for ``turn_time``."""
-    backup_steps = round(backup_time / dynamics.dt)
+    backup_steps = round(backup_time / dynamics.dt)  # backup_time = 0: turn only
     turn_steps = round(turn_time / dynamics.dt)
     commands = np.zeros((backup_steps + turn_steps, 2))
     commands[:backup_steps, 0] = -top_speed / 2.0
     commands[backup_steps:, 1] = direction * turn_rate
     states = dynamics.rollout(state, commands[None])[0]
     return Plan(states=states, commands=commands, safe_response=True, info={"turn": direction})
+
+
+def backup_is_blocked(
+    memory: GroundMemory,
+    state: np.ndarray,
+    backup: np.ndarray,
+    rover_length: float,
+    rover_width: float,
+    clearance: float,
+) -> bool:
+    """Whether backing up along ``backup`` (the backup's states ``(K + 1, 5)``) would take the
+    rear of the rover, widened by ``clearance`` on each side and behind, over a remembered cell.
+
+    The ground checked runs from the rear bumper back by the backup's length plus the
+    clearance, every 0.1 m or closer (half the memory's default cell, so no cell is skipped).
+    """
+    distance = float(np.hypot(*(backup[-1, :2] - state[:2])))
+    near, far = -(rover_length / 2 + distance + clearance), -rover_length / 2
+    width = rover_width + 2 * clearance
+    spacing = min(0.1, memory.cell / 2)
+    along = int(np.ceil((far - near) / spacing)) + 1
+    across = int(np.ceil(width / spacing)) + 1
+    return memory.holds_any(ground_box(state, near, far, width, along, across))

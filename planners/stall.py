@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .memory import ground_box
+
 
 class StallDetector:
     """Remembers the last drive's start and planned end; says whether the rover stalled.
@@ -58,10 +60,4 @@ class StallDetector:
 
 def ground_ahead(state: np.ndarray, length: float, width: float, depth: float = 0.4) -> np.ndarray:
     """World points ``(M, 2)`` covering ``depth`` m of ground in front of the bumper."""
-    forward, left = np.meshgrid(
-        np.linspace(length / 2, length / 2 + depth, 5), np.linspace(-width / 2, width / 2, 5)
-    )
-    cos, sin = np.cos(state[2]), np.sin(state[2])
-    x = state[0] + cos * forward - sin * left
-    y = state[1] + sin * forward + cos * left
-    return np.stack([x.ravel(), y.ravel()], axis=1)
+    return ground_box(state, length / 2, length / 2 + depth, width, along=5, across=5)

@@ -11,7 +11,7 @@ from parce_bench.planners.detour import detour_lengths
 from parce_bench.planners.dynamics import Dynamics, wrap_angle
 from parce_bench.planners.dynamics_fit import DrivingData, fit_dynamics
 from parce_bench.planners.lqr import LQRTracker
-from parce_bench.planners.memory import GroundMemory
+from parce_bench.planners.memory import GroundMemory, ground_box
 from parce_bench.planners.projection import (
     continue_straight,
     footprint_points,
@@ -566,6 +566,40 @@ def test_a_stalled_rover_backs_away_and_remembers_what_stopped_it(stall_recovery
             assert gap > planner.rover_width_ / 2
     else:
         assert not again.safe_response and "stalled" not in again.info
+
+
+@pytest.mark.parametrize("checks", [False, True])
+def test_backup_checks_the_memory_for_ground_behind_the_rover(checks):
+    """The safe manoeuvre's backup is blind; with ``backup_checks_memory`` a remembered
+    obstacle behind the rover turns the whole manoeuvre into a turn in place."""
+    planner, camera = _oracle_planner("trajectory_both", backup_checks_memory=checks)
+    state, goal = np.array([0.0, 0.0, np.pi / 2, 0.0, 0.0]), np.array([0.0, 10.0])
+    behind = planner.rover_length_ / 2 + 0.2  # 0.2 m behind the rear bumper
+    planner.memory_.remember(np.array([[0.1, -behind], [-0.1, -behind]]))
+    plan = planner.plan(_observation(camera, True), state, goal)
+    assert plan.safe_response and plan.commands.shape == (20, 2)
+    if checks:
+        assert plan.info["backup_blocked"]
+        assert np.all(plan.commands[:, 0] == 0) and np.all(np.abs(plan.commands[:, 1]) == 0.4)
+        assert np.hypot(*(plan.states[:, :2] - state[:2]).T).max() < 1e-9  # never moved
+    else:
+        assert "backup_blocked" not in plan.info and plan.states[10, 1] < -0.1  # backed up
+    # remembered ground beside the backup's strip, or ahead, leaves the backup as it is
+    planner.reset(seed=0)
+    planner.memory_.remember(np.array([[1.2, -behind], [0.0, 2.0]]))
+    plan = planner.plan(_observation(camera, True), state, goal)
+    assert "backup_blocked" not in plan.info and plan.states[10, 1] < -0.1
+
+
+def test_ground_memory_holds_any_and_ground_box():
+    memory = GroundMemory(replans=3, cell=0.2)
+    memory.remember(np.array([[1.05, -0.3]]))
+    assert memory.holds_any(np.array([[0.0, 0.0], [1.19, -0.21]]))
+    assert not memory.holds_any(np.array([[1.21, -0.3], [1.05, -0.41]]))
+    box = ground_box(np.array([0.0, 0.0, np.pi / 2]), -1.0, -0.5, 0.6, along=6, across=4)
+    assert box.shape == (24, 2)
+    np.testing.assert_allclose([box[:, 1].min(), box[:, 1].max()], [-1.0, -0.5])
+    np.testing.assert_allclose([box[:, 0].min(), box[:, 0].max()], [-0.3, 0.3])
 
 
 def test_turning_planners_keep_the_papers_memoryless_rule():
