@@ -143,14 +143,42 @@ def sweep_jobs_to_check(axes: dict[str, list[str]]) -> list[list[str]]:
     return jobs
 
 
+def composition_error(error: Exception, job: list[str]) -> str | None:
+    """One line for Hydra's refusal of an override in ``job`` — a misspelled key (with the
+    keys its node does take) or a value of the wrong type —, else None (Hydra's own words)."""
+    from omegaconf.errors import ConfigAttributeError, ConfigKeyError, ValidationError
+
+    from parce_bench.config import omegaconf_error_text
+
+    cause = error.__cause__
+    key = str(getattr(cause, "full_key", "") or "")
+    if isinstance(cause, ConfigAttributeError | ConfigKeyError) and key:
+        from hydra import compose
+
+        parent, _, name = key.rpartition(".")
+        others = [o for o in job if o.partition("=")[0].lstrip("+~") != key]
+        try:
+            node = compose("config", overrides=others)
+            node = OmegaConf.select(node, parent) if parent else node
+        except Exception:  # noqa: BLE001 — only a hint: the message stands without it
+            node = None
+        where = f"key '{name}' in '{parent}'" if parent else f"top-level key '{name}'"
+        known = f"; known: {', '.join(sorted(node))}" if node else ""
+        return f"Unknown {where}{known}."
+    if isinstance(cause, ValidationError):
+        return f"Bad value in {omegaconf_error_text(cause)}."
+    return None
+
+
 def check_sweep_values(arguments: list[str]) -> str | None:
-    """For a ``-m`` sweep: compose job configs and check their values (plugin parameters,
-    profile, navigation, settings: :func:`parce_bench.tasks.check_config`), so a bad value
-    fails before any job starts instead of ending the sweep halfway. The first error, or None.
+    """Compose the job configs of a run or ``-m`` sweep and check their values (plugin
+    parameters, profile, navigation, settings: :func:`parce_bench.tasks.check_config`), so a
+    bad value fails before any job starts — one line, instead of ending a sweep halfway or
+    Hydra's multi-line report. The first error, or None.
 
     Anything this cannot decide here — another config (``-cn``, ``-cp``, ``-cd``), a ``glob``,
-    a value that needs the running job (``${hydra:job.num}``), an override Hydra itself
-    refuses — is left to Hydra and to each job, which runs the same check when it starts.
+    a value that needs the running job (``${hydra:job.num}``), an override Hydra refuses for
+    another reason — is left to Hydra and to each job, which runs the same check when it starts.
     """
     from hydra import compose, initialize_config_module
     from hydra._internal.utils import get_args_parser
@@ -161,7 +189,8 @@ def check_sweep_values(arguments: list[str]) -> str | None:
     from parce_bench.tasks import USER_ERRORS, check_config
 
     args = get_args_parser().parse_args(arguments)
-    if args.config_name or args.config_path or args.config_dir or args.cfg or args.info:
+    skip = ("config_name", "config_path", "config_dir", "cfg", "info", "help", "hydra_help")
+    if any(getattr(args, flag, None) for flag in (*skip, "shell_completion", "experimental_rerun")):
         return None
     axes: dict[str, list[str]] = {}
     try:
@@ -179,11 +208,16 @@ def check_sweep_values(arguments: list[str]) -> str | None:
         for job in sweep_jobs_to_check(axes)[:MAX_CHECKED_JOBS]:
             try:
                 check_config(compose("config", overrides=job))
-            except USER_ERRORS as error:
+            except (HydraException, OmegaConfBaseException, *USER_ERRORS) as error:
+                message = (
+                    str(error) if isinstance(error, USER_ERRORS) else composition_error(error, job)
+                )
+                if message is None:
+                    continue  # Hydra reports it in its own words when the job starts
+                if not args.multirun and not is_multirun(arguments):
+                    return message
                 shown = " ".join(job) or "defaults"
-                return f"{error} (sweep job: {shown}; no job was started)"
-            except (HydraException, OmegaConfBaseException):
-                continue  # Hydra reports it in its own words when the sweep starts
+                return f"{message} (sweep job: {shown}; no job was started)"
     return None
 
 
@@ -194,13 +228,29 @@ def _entry(cfg: DictConfig) -> object:
     return run_task(cfg)
 
 
-def no_output_overrides(arguments: list[str]) -> list[str]:
-    """The :data:`NO_OUTPUT_OVERRIDES` a single ``task=list`` run needs and was not given."""
-    tasks = [a.partition("=")[2] for a in arguments if a.startswith("task=")]
-    if not tasks or tasks[-1] != "list" or {"-m", "--multirun"} & set(arguments):
-        return []
-    given = {a.partition("=")[0].lstrip("+~") for a in arguments}
-    return [f"{key}={value}" for key, value in NO_OUTPUT_OVERRIDES.items() if key not in given]
+def is_multirun(arguments: list[str]) -> bool:
+    """Whether the command line asks Hydra for a sweep (``-m``, ``--multirun`` or an
+    abbreviation argparse accepts, ``hydra.mode=MULTIRUN``)."""
+    return any(
+        a == "-m" or (len(a) >= 3 and "--multirun".startswith(a)) or a == "hydra.mode=MULTIRUN"
+        for a in arguments
+    )
+
+
+def no_output_overrides(arguments: list[str]) -> tuple[int, list[str]]:
+    """Where in ``arguments`` to insert :data:`NO_OUTPUT_OVERRIDES`, and which: all of them
+    for a single ``task=list`` run that sets none of their keys itself, else none."""
+    keys = [a.partition("=")[0].lstrip("+~") for a in arguments]
+    tasks = [i for i, key in enumerate(keys) if key == "task" and "=" in arguments[i]]
+    if not tasks or is_multirun(arguments):
+        return 0, []
+    last = tasks[-1]
+    if arguments[last].partition("=")[2].strip("'\"") != "list":
+        return 0, []
+    if set(keys) & set(NO_OUTPUT_OVERRIDES):  # the user manages the output: leave it to them
+        return 0, []
+    # right after the task: Hydra reads overrides only as one unbroken run of arguments
+    return last + 1, [f"{key}={value}" for key, value in NO_OUTPUT_OVERRIDES.items()]
 
 
 def main() -> None:
@@ -208,10 +258,11 @@ def main() -> None:
     arguments = sys.argv[1:]
     error = check_overrides(arguments)
     register_configs()
-    if error is None and {"-m", "--multirun"} & set(arguments):
+    if error is None:
         error = check_sweep_values(arguments)
     if error is not None:
         print(f"parce_bench: error: {error}", file=sys.stderr)
         raise SystemExit(2)
-    sys.argv += no_output_overrides(arguments)
+    position, extra = no_output_overrides(arguments)
+    sys.argv[1 + position : 1 + position] = extra
     _entry()

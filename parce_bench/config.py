@@ -160,6 +160,14 @@ class ProfileConfig:
 T = TypeVar("T")
 
 
+def omegaconf_error_text(error: Exception, where: str = "") -> str:
+    """``'<where>.<key>': <what>`` from an OmegaConf error, without the ``full_key:`` /
+    ``object_type=`` lines that name our internal node classes."""
+    key = ".".join(k for k in (where, str(getattr(error, "full_key", "") or "")) if k)
+    what = str(error).splitlines()[0] if str(error) else type(error).__name__
+    return f"'{key}': {what}" if key else what
+
+
 def to_dataclass(node: DictConfig | dict[str, Any] | None, cls: type[T], where: str) -> T:
     """Build the dataclass ``cls`` from a config node, refusing unknown keys and bad values.
 
@@ -179,7 +187,7 @@ def to_dataclass(node: DictConfig | dict[str, Any] | None, cls: type[T], where: 
         merged = OmegaConf.merge(schema, data)
         return OmegaConf.to_object(merged)
     except OmegaConfBaseException as error:
-        raise ConfigError(f"Bad value in '{where}': {error}") from error
+        raise ConfigError(f"Bad value in {omegaconf_error_text(error, where)}.") from error
     except ConfigError:
         raise
     except ValueError as error:  # a range check in the dataclass's __post_init__

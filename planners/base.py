@@ -136,7 +136,10 @@ class SamplingPlannerParams:
             planners check the ground behind the rover against the memory
             (:func:`.safe.backup_is_blocked`) and, when it holds remembered unfamiliar
             ground, turn in place for the whole manoeuvre instead; False = always back up,
-            as the paper does.
+            as the paper does. Without the backup's braking the rover coasts a little farther
+            forward (from 0.8 m/s: 0.11 m instead of 0.08 m with the fitted α = 0.71, 0.31 m
+            instead of 0.16 m with the paper's 0.26); planners
+            without a memory (the turning ones, or ``memory_replans=0``) always back up.
     """
 
     n_paths: int = 128
@@ -498,12 +501,10 @@ class SamplingPlanner(Planner):
         }
         plan = safe_manoeuvre(state, self.dynamics_, direction, **manoeuvre)
         if p.backup_checks_memory and self.remembers_low_ground and len(self.memory_):
-            backup = plan.states[: round(p.backup_time / self.dynamics_.dt) + 1]
             length, width = self.rover_length_, self.rover_width_
-            if backup_is_blocked(self.memory_, state, backup, length, width, p.clearance):
+            if backup_is_blocked(self.memory_, state, plan.states, length, width, p.clearance):
                 info["backup_blocked"] = True
-                manoeuvre.update(backup_time=0.0, turn_time=p.backup_time + p.safe_turn_time)
-                plan = safe_manoeuvre(state, self.dynamics_, direction, **manoeuvre)
+                plan = safe_manoeuvre(state, self.dynamics_, direction, **manoeuvre, backup=False)
         plan.info.update(info)
         return plan
 

@@ -84,20 +84,6 @@ class GroundMemory:
         return grid[index[..., 0], index[..., 1]].any(axis=1)
 
 
-def ground_box(
-    state: np.ndarray, near: float, far: float, width: float, along: int, across: int
-) -> np.ndarray:
-    """World points ``(along · across, 2)`` on a grid over the rover-frame box ``near ≤
-    forward ≤ far`` (negative = behind the rover's centre), ``|left| ≤ width / 2``."""
-    forward, left = np.meshgrid(
-        np.linspace(near, far, along), np.linspace(-width / 2, width / 2, across)
-    )
-    cos, sin = np.cos(state[2]), np.sin(state[2])
-    x = state[0] + cos * forward - sin * left
-    y = state[1] + sin * forward + cos * left
-    return np.stack([x.ravel(), y.ravel()], axis=1)
-
-
 def inflated_grid(
     cells: np.ndarray, cover: np.ndarray, radius: float, cell: float
 ) -> tuple[np.ndarray, np.ndarray]:

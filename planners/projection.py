@@ -24,6 +24,21 @@ def to_rover_frame(xy: np.ndarray, state: np.ndarray) -> np.ndarray:
     return np.stack([forward, left], axis=-1)
 
 
+def ground_box(
+    state: np.ndarray, rear: float, front: float, width: float, along: int, across: int
+) -> np.ndarray:
+    """World points ``(along · across, 2)`` on a grid over the box of ground ``rear ≤ forward ≤
+    front``, ``|left| ≤ width / 2`` in the frame of a rover at ``state`` (negative forward =
+    behind its centre)."""
+    forward, left = np.meshgrid(
+        np.linspace(rear, front, along), np.linspace(-width / 2, width / 2, across)
+    )
+    cos, sin = np.cos(state[2]), np.sin(state[2])
+    x = state[0] + cos * forward - sin * left
+    y = state[1] + sin * forward + cos * left
+    return np.stack([x.ravel(), y.ravel()], axis=1)
+
+
 def footprint_points(
     paths: np.ndarray,
     state: np.ndarray,

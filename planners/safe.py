@@ -18,7 +18,8 @@ import numpy as np
 from parce_bench.interfaces import Plan
 
 from .dynamics import Dynamics
-from .memory import GroundMemory, ground_box
+from .memory import GroundMemory
+from .projection import ground_box
 
 LEFT, RIGHT = 1.0, -1.0  # signs of ω: positive turns left (counter-clockwise)
 
@@ -55,10 +56,16 @@ def safe_manoeuvre(
     turn_rate: float = 0.4,
     backup_time: float = 1.0,
     turn_time: float = 1.0,
+    backup: bool = True,
 ) -> Plan:
-    """Back up at ``top_speed / 2`` for ``backup_time``, then turn in place for ``turn_time``."""
-    backup_steps = round(backup_time / dynamics.dt)  # backup_time = 0: turn only
+    """Back up at ``top_speed / 2`` for ``backup_time``, then turn in place for ``turn_time``.
+
+    ``backup=False`` turns in place for the whole manoeuvre (the same number of steps).
+    """
+    backup_steps = round(backup_time / dynamics.dt)
     turn_steps = round(turn_time / dynamics.dt)
+    if not backup:
+        backup_steps, turn_steps = 0, backup_steps + turn_steps
     commands = np.zeros((backup_steps + turn_steps, 2))
     commands[:backup_steps, 0] = -top_speed / 2.0
     commands[backup_steps:, 1] = direction * turn_rate
@@ -69,21 +76,23 @@ def safe_manoeuvre(
 def backup_is_blocked(
     memory: GroundMemory,
     state: np.ndarray,
-    backup: np.ndarray,
+    states: np.ndarray,
     rover_length: float,
     rover_width: float,
     clearance: float,
 ) -> bool:
-    """Whether backing up along ``backup`` (the backup's states ``(K + 1, 5)``) would take the
-    rear of the rover, widened by ``clearance`` on each side and behind, over a remembered cell.
+    """Whether the manoeuvre ``states (K + 1, 5)`` from ``state`` would take the rear of the
+    rover, widened by ``clearance`` on each side and behind, over a remembered cell.
 
-    The ground checked runs from the rear bumper back by the backup's length plus the
+    The ground checked runs from the rear bumper back by the farthest the rover gets behind
+    its start along its heading (the speed lag keeps it rolling back into the turn) plus the
     clearance, every 0.1 m or closer (half the memory's default cell, so no cell is skipped).
     """
-    distance = float(np.hypot(*(backup[-1, :2] - state[:2])))
-    near, far = -(rover_length / 2 + distance + clearance), -rover_length / 2
+    heading = np.array([np.cos(state[2]), np.sin(state[2])])
+    behind = max(0.0, -float(((states[:, :2] - state[:2]) @ heading).min()))
+    rear, front = -(rover_length / 2 + behind + clearance), -rover_length / 2
     width = rover_width + 2 * clearance
     spacing = min(0.1, memory.cell / 2)
-    along = int(np.ceil((far - near) / spacing)) + 1
+    along = int(np.ceil((front - rear) / spacing)) + 1
     across = int(np.ceil(width / spacing)) + 1
-    return memory.holds_any(ground_box(state, near, far, width, along, across))
+    return memory.holds_any(ground_box(state, rear, front, width, along, across))

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .memory import ground_box
+from .projection import ground_box
 
 
 class StallDetector:

@@ -2,6 +2,7 @@
 
 import dataclasses
 import json
+import os
 import re
 from importlib import resources
 
@@ -12,7 +13,15 @@ from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
 
 from parce_bench import app, config
-from parce_bench.app import MAX_JOB_DIR_BYTES, check_overrides, job_dir_name, register_configs
+from parce_bench.app import (
+    MAX_JOB_DIR_BYTES,
+    check_overrides,
+    check_sweep_values,
+    is_multirun,
+    job_dir_name,
+    no_output_overrides,
+    register_configs,
+)
 from parce_bench.config import ConfigError, ProfileConfig, load_profile, to_dataclass
 from parce_bench.registry import REGISTRIES
 from parce_bench.tasks import check_config
@@ -28,6 +37,19 @@ def test_task_list_prints_every_registered_name(tmp_path):
             assert f"{kind} {name}" in lines
     assert {"profile quick", "profile default", "task pipeline"} <= lines
     assert list(tmp_path.iterdir()) == []  # a listing leaves no Hydra outputs/ folder behind
+
+
+def test_task_list_output_settings_go_right_after_the_task_and_only_when_needed(tmp_path):
+    position, extra = no_output_overrides(["estimator=knn", "task=list", "--cfg", "job"])
+    assert position == 2 and "hydra.run.dir=." in extra  # before the flag: one run of overrides
+    assert no_output_overrides(["++task='list'"])[1]
+    assert no_output_overrides(["task=list", "task=pipeline"]) == (0, [])
+    assert no_output_overrides(["task=list", "hydra/job_logging=default"]) == (0, [])
+    assert no_output_overrides(["task=list", "--multi"]) == (0, [])
+    assert is_multirun(["-m"]) and is_multirun(["hydra.mode=MULTIRUN"]) and not is_multirun(["--"])
+    result = run_cli("task=list", "--cfg", "job", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert "task: list" in result.stdout and list(tmp_path.iterdir()) == []
 
 
 def test_unknown_name_fails_with_known_names(tmp_path):
@@ -130,6 +152,31 @@ def test_bad_config_value_is_one_clear_line(tmp_path):
         bad = run_cli(f"task={task}", value, cwd=tmp_path)
         assert bad.returncode == 2 and message in bad.stderr, (value, bad.stderr)
         assert "Traceback" not in bad.stderr
+
+
+def test_misspelled_keys_wrong_types_and_bad_thresholds_fail_before_any_work(tmp_path):
+    """Hydra's multi-line refusals (naming our internal node classes) become one line, and a
+    navigation's threshold settings are checked before any data or model is built."""
+    register_configs()
+    for args, message in [
+        (["trails=3"], "Unknown top-level key 'trails'; known: data_dir,"),
+        (["estimator=knn", "estimator.kk=3"], "Unknown key 'kk' in 'estimator'; known: k, name."),
+        (["estimator=knn", "estimator.k=abc"], "Bad value in 'estimator.k': Value 'abc'"),
+        (["navigation.fit_steps=abc"], "Bad value in 'navigation.fit_steps': Value 'abc'"),
+        (["task=navigate", "planner.overall_threshold=1.5"], "lies outside [0, 1]"),
+        (["task=navigate", "estimator=none", "navigation.overall_share=0.9"], "unfitted Constant"),
+    ]:
+        error = check_sweep_values(args)
+        assert error is not None and message in error, (args, error)
+        assert "\n" not in error and "object_type" not in error and "sweep job" not in error
+    swept = check_sweep_values(["-m", "estimator=knn", "estimator.kk=3,4"])
+    assert "Unknown key 'kk'" in swept and "no job was started" in swept
+    assert check_sweep_values(["task=navigate", "estimator=none"]) is None  # nothing to refuse
+    cache = tmp_path / "cache"
+    args = ("task=navigate", "profile=quick", "scenario=astro1", "planner.overall_threshold=1.5")
+    result = run_cli(*args, cwd=tmp_path, env={**os.environ, "PARCE_BENCH_CACHE": str(cache)})
+    assert result.returncode == 2 and "lies outside [0, 1]" in result.stderr
+    assert not cache.exists()  # refused before a dataset or model was built
 
 
 def test_null_groups_unknown_top_level_keys_and_stray_nodes_are_one_clear_line(tmp_path):

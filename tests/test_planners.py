@@ -11,11 +11,12 @@ from parce_bench.planners.detour import detour_lengths
 from parce_bench.planners.dynamics import Dynamics, wrap_angle
 from parce_bench.planners.dynamics_fit import DrivingData, fit_dynamics
 from parce_bench.planners.lqr import LQRTracker
-from parce_bench.planners.memory import GroundMemory, ground_box
+from parce_bench.planners.memory import GroundMemory
 from parce_bench.planners.projection import (
     continue_straight,
     footprint_points,
     front_region_mask,
+    ground_box,
     ground_under_pixels,
     horizon_mirror_rows,
     in_field_of_view,
@@ -589,6 +590,29 @@ def test_backup_checks_the_memory_for_ground_behind_the_rover(checks):
     planner.memory_.remember(np.array([[1.2, -behind], [0.0, 2.0]]))
     plan = planner.plan(_observation(camera, True), state, goal)
     assert "backup_blocked" not in plan.info and plan.states[10, 1] < -0.1
+    # the speed lag keeps the rover rolling back into the turn: the strip covers that too
+    # (0.52 m behind the bumper is past where the backup's own second ends, 0.25 m, + 0.2 m)
+    planner.reset(seed=0)
+    planner.memory_.remember(np.array([[0.0, -(planner.rover_length_ / 2 + 0.52)]]))
+    plan = planner.plan(_observation(camera, True), state, goal)
+    assert plan.info.get("backup_blocked", False) == checks
+
+
+@pytest.mark.parametrize("seconds", [0.25, 0.35, 1.05])
+def test_a_turn_only_manoeuvre_lasts_as_long_as_the_backup_and_turn(seconds):
+    planner, camera = _oracle_planner(
+        "trajectory_regional",
+        backup_checks_memory=True,
+        backup_time=seconds,
+        safe_turn_time=seconds,
+    )
+    state, goal = np.zeros(5), np.array([10.0, 0.0])
+    free = planner.plan(_observation(camera, True), state, goal)
+    planner.reset(seed=0)
+    planner.memory_.remember(np.array([[-planner.rover_length_ / 2 - 0.1, 0.0]]))
+    blocked = planner.plan(_observation(camera, True), state, goal)
+    assert blocked.info["backup_blocked"] and "backup_blocked" not in free.info
+    assert blocked.commands.shape == free.commands.shape
 
 
 def test_ground_memory_holds_any_and_ground_box():

@@ -115,10 +115,13 @@ def top_level_keys() -> set[str]:
 def check_config(cfg: DictConfig) -> None:
     """Refuse a bad value anywhere in a composed config before any work starts: unknown
     top-level keys (``+trails=3``), the profile, the whole-number settings, the navigation
-    node and every chosen plugin's parameters. Every task runs it, and a ``-m`` sweep runs
-    it on each job's config before the first job starts (``parce_bench.app``)."""
+    node, every chosen plugin's parameters and, for a navigation, the planner's thresholds
+    against the estimator and mapper (:func:`parce_bench.tasks.navigate.check_thresholds`).
+    Every task runs it, and a ``-m`` sweep runs it on each job's config before the first job
+    starts (``parce_bench.app``)."""
     from parce_bench.navigation import NavigationConfig
     from parce_bench.perception import plugin_from_config
+    from parce_bench.planners.base import SamplingPlanner
     from parce_bench.registry import REGISTRIES
 
     known = top_level_keys()
@@ -128,10 +131,17 @@ def check_config(cfg: DictConfig) -> None:
     to_dataclass(cfg.get("profile"), ProfileConfig, "profile")
     for key, minimum in (("seed", 0), ("trials", 1), ("torch_threads", 1)):
         integer_setting(cfg, key, minimum)
-    to_dataclass(cfg.get("navigation"), NavigationConfig, "navigation")
-    for kind, registry in REGISTRIES.items():
-        if cfg.get(kind) is not None:
-            plugin_from_config(registry, cfg.get(kind), kind)
+    nav = to_dataclass(cfg.get("navigation"), NavigationConfig, "navigation")
+    plugins = {
+        kind: plugin_from_config(registry, cfg.get(kind), kind)
+        for kind, registry in REGISTRIES.items()
+        if cfg.get(kind) is not None
+    }
+    planner = plugins.get("planner")
+    if str(cfg.get("task")) in ("navigate", "pipeline") and isinstance(planner, SamplingPlanner):
+        from parce_bench.tasks.navigate import check_thresholds
+
+        check_thresholds(planner, plugins.get("estimator"), plugins.get("mapper"), nav)
 
 
 def make_context(cfg: DictConfig) -> RunContext:

@@ -77,14 +77,24 @@ def perception(
     }
 
 
-def thresholds(planner: Any, parts: dict[str, Any], nav: NavigationConfig) -> dict[str, Any]:
-    """Thresholds the planner uses, and where each came from (recorded in results.json)."""
-    out: dict[str, Any] = {}
-    for kind, configured, plugin, used in (
-        ("overall", planner.params.overall_threshold, parts["estimator"], planner.uses_overall),
-        ("regional", planner.params.regional_threshold, parts["mapper"], planner.uses_regional),
+def _threshold_plan(
+    planner: Any, estimator: Any, mapper: Any, nav: NavigationConfig
+) -> list[tuple[str, float | None, Any, bool, float | None]]:
+    """Per kind: (kind, configured threshold, plugin, whether the planner uses it, share to
+    calibrate at — None when the threshold is configured, fixed at the paper's 0.8 or unused).
+
+    Refuses what no fit can repair: a configured threshold outside [0, 1] for a probability,
+    and a share for a plugin that is not fitted (it has no holdout scores to take a quantile
+    of). Needs the plugins only unfitted, so :func:`check_thresholds` runs it before any work.
+    """
+    rows = []
+    for kind, plugin, used in (
+        ("overall", estimator, planner.uses_overall),
+        ("regional", mapper, planner.uses_regional),
     ):
+        configured = getattr(planner.params, f"{kind}_threshold")
         forced_share = nav.overall_share if kind == "overall" else nav.regional_share
+        share = None
         if configured is not None:
             probabilistic = nav.oracle or (plugin is not None and plugin.probabilistic)
             if used and probabilistic and not 0.0 <= configured <= 1.0:
@@ -92,24 +102,40 @@ def thresholds(planner: Any, parts: dict[str, Any], nav: NavigationConfig) -> di
                     f"planner.{kind}_threshold={configured:g} lies outside [0, 1], but the "
                     f"{kind} competency it is compared with is a probability."
                 )
+        elif used and not nav.oracle and plugin is not None:
+            calibrated = forced_share is not None or not plugin.probabilistic
+            share = (
+                (nav.threshold_share if forced_share is None else forced_share)
+                if calibrated
+                else None
+            )
+            if share is not None and not plugin.requires_fit:  # constant: no holdout scores
+                raise ConfigError(
+                    f"navigation.{kind}_share calibrates on holdout ID data, which the "
+                    f"unfitted {type(plugin).__name__} does not use; drop the share or "
+                    "choose a fitted estimator / mapper."
+                )
+        rows.append((kind, configured, plugin, used, share))
+    return rows
+
+
+def check_thresholds(planner: Any, estimator: Any, mapper: Any, nav: NavigationConfig) -> None:
+    """The threshold settings' errors, from the unfitted plugins (``tasks.check_config``)."""
+    _threshold_plan(planner, estimator, mapper, nav)
+
+
+def thresholds(planner: Any, parts: dict[str, Any], nav: NavigationConfig) -> dict[str, Any]:
+    """Thresholds the planner uses, and where each came from (recorded in results.json)."""
+    out: dict[str, Any] = {}
+    plan = _threshold_plan(planner, parts["estimator"], parts["mapper"], nav)
+    for kind, configured, plugin, used, share in plan:
+        if configured is not None:
             out[kind], out[f"{kind}_source"] = float(configured), "configured"
-        elif (
-            nav.oracle
-            or not used
-            or plugin is None
-            or (plugin.probabilistic and forced_share is None)
-        ):
+        elif share is None:
             source = "oracle" if nav.oracle else "probabilistic" if used else "unused"
             out[kind], out[f"{kind}_source"] = PROBABILISTIC_THRESHOLD, source
         else:
-            share = nav.threshold_share if forced_share is None else forced_share
             holdout = parts["holdout"]
-            if holdout is None:  # only plugins that need no fit, i.e. constant scores
-                raise ConfigError(
-                    f"navigation.{kind}_share calibrates on holdout ID data, which the "
-                    f"unfitted {type(plugin).__name__} does not use; drop the share or choose "
-                    "a fitted estimator / mapper."
-                )
             if kind == "overall":
                 scores = plugin.score(holdout)
             else:
