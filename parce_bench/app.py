@@ -27,13 +27,22 @@ log = logging.getLogger("parce_bench")
 PRESET_GROUPS = ("scenario", "profile")
 #: Longest sweep job folder name in bytes (file systems allow 255).
 MAX_JOB_DIR_BYTES = 200
-#: Hydra settings for ``task=list``, which writes nothing: without them every listing would
-#: leave an ``outputs/<date>/<time>/`` folder holding Hydra's config copy and an empty log.
+#: Hydra settings for the tasks that write no run folder of their own — ``list`` prints,
+#: ``report`` writes into its sweep folder —: without them every call would leave an
+#: ``outputs/<date>/<time>/`` folder holding Hydra's config copy and a log. ``report`` keeps
+#: its log messages (a failed job left out) on the console.
 NO_OUTPUT_OVERRIDES = {
-    "hydra.run.dir": ".",
-    "hydra.output_subdir": "null",
-    "hydra/job_logging": "disabled",
-    "hydra/hydra_logging": "disabled",
+    "list": {
+        "hydra.run.dir": ".",
+        "hydra.output_subdir": "null",
+        "hydra/job_logging": "disabled",
+        "hydra/hydra_logging": "disabled",
+    },
+    "report": {
+        "hydra.run.dir": ".",
+        "hydra.output_subdir": "null",
+        "hydra/job_logging": "stdout",
+    },
 }
 
 
@@ -238,19 +247,19 @@ def is_multirun(arguments: list[str]) -> bool:
 
 
 def no_output_overrides(arguments: list[str]) -> tuple[int, list[str]]:
-    """Where in ``arguments`` to insert :data:`NO_OUTPUT_OVERRIDES`, and which: all of them
-    for a single ``task=list`` run that sets none of their keys itself, else none."""
+    """Where in ``arguments`` to insert the task's :data:`NO_OUTPUT_OVERRIDES`, and which:
+    all of them for a single ``task=list`` / ``task=report`` run that sets none of their keys
+    itself, else none."""
     keys = [a.partition("=")[0].lstrip("+~") for a in arguments]
     tasks = [i for i, key in enumerate(keys) if key == "task" and "=" in arguments[i]]
     if not tasks or is_multirun(arguments):
         return 0, []
     last = tasks[-1]
-    if arguments[last].partition("=")[2].strip("'\"") != "list":
-        return 0, []
-    if set(keys) & set(NO_OUTPUT_OVERRIDES):  # the user manages the output: leave it to them
+    settings = NO_OUTPUT_OVERRIDES.get(arguments[last].partition("=")[2].strip("'\""), {})
+    if not settings or set(keys) & set(settings):  # the user manages the output: leave it
         return 0, []
     # right after the task: Hydra reads overrides only as one unbroken run of arguments
-    return last + 1, [f"{key}={value}" for key, value in NO_OUTPUT_OVERRIDES.items()]
+    return last + 1, [f"{key}={value}" for key, value in settings.items()]
 
 
 def main() -> None:

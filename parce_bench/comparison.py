@@ -118,16 +118,31 @@ def _weighted(entries: list[dict[str, Any]], key: str) -> float | None:
     return float(np.average([v for v, _ in pairs], weights=weights))
 
 
-def _navigation_key(config: dict[str, Any], planner: str) -> tuple[str, str, str]:
+#: Estimator and mapper label of a planner that consulted no competency (the baseline).
+NO_COMPETENCY = "—"
+
+
+def consulted_no_competency(result: dict[str, Any]) -> bool:
+    """Whether a navigation result's planner read neither estimator nor mapper: the runner
+    records both as null then (older results without the keys count as consulting them)."""
+    return all(key in result and result[key] is None for key in ("estimator", "mapper"))
+
+
+def _navigation_key(
+    config: dict[str, Any], planner: str, result: dict[str, Any]
+) -> tuple[str, str, str]:
     """(estimator, mapper, planner) labels of a navigation result.
 
     Oracle runs take competency from the simulator's mask, whatever estimator and mapper the
-    config names; the planner label shows its parameters that differ from the defaults.
+    config names, and a planner that consults no competency (the baseline) reads neither;
+    the planner label shows its parameters that differ from the defaults.
     """
     node = config.get("planner") or {}
     planner_label = plugin_label("planner", node) if node.get("name") == planner else planner
     if (config.get("navigation") or {}).get("oracle"):
         return "oracle", "oracle", planner_label
+    if consulted_no_competency(result):
+        return NO_COMPETENCY, NO_COMPETENCY, planner_label
     return (
         plugin_label("estimator", config.get("estimator")),
         plugin_label("mapper", config.get("mapper")),
@@ -175,7 +190,8 @@ def _navigation_table(runs: list[dict[str, Any]], scenario: str | None) -> Table
                 continue
             entry = result if scenario is None else result.get("per_scenario", {}).get(scenario)
             if entry:
-                grouped[_navigation_key(config, planner)].append((entry, training_key(config)))
+                trained = None if consulted_no_competency(result) else training_key(config)
+                grouped[_navigation_key(config, planner, result)].append((entry, trained))
     if not grouped:
         return None
     columns = [

@@ -46,6 +46,8 @@ def test_task_list_output_settings_go_right_after_the_task_and_only_when_needed(
     assert no_output_overrides(["task=list", "task=pipeline"]) == (0, [])
     assert no_output_overrides(["task=list", "hydra/job_logging=default"]) == (0, [])
     assert no_output_overrides(["task=list", "--multi"]) == (0, [])
+    assert "hydra/job_logging=stdout" in no_output_overrides(["task=report", "sweep_dir=x"])[1]
+    assert no_output_overrides(["task=evaluate"]) == (0, [])
     assert is_multirun(["-m"]) and is_multirun(["hydra.mode=MULTIRUN"]) and not is_multirun(["--"])
     result = run_cli("task=list", "--cfg", "job", cwd=tmp_path)
     assert result.returncode == 0, result.stderr
@@ -297,6 +299,7 @@ def test_report_on_a_folder_without_results(tmp_path):
     assert result.returncode == 2 and "No results.json" in result.stderr
     result = run_cli("task=report", cwd=tmp_path)
     assert result.returncode == 2 and "needs sweep_dir" in result.stderr
+    assert not (tmp_path / "outputs").exists()  # a report writes into its sweep folder only
 
 
 def test_profile_defaults_are_the_default_preset():

@@ -111,6 +111,22 @@ def test_a_row_pooled_over_trainings_shows_their_count_and_range(tmp_path):
     assert single["baseline"][9:] == [None, None, None]  # the oracle uses no trained model
 
 
+def test_a_planner_that_read_no_competency_is_labelled_so(tmp_path):
+    """The runner records estimator and mapper as null for the baseline: its row names
+    neither, whatever the config's (unused) estimator and mapper were, nor any training."""
+    _write_run(tmp_path / "a", "parce", "baseline", 0.7, 0.2)
+    _write_run(tmp_path / "b", "parce", "trajectory_both", 0.7, 0.8)
+    for folder, used in (("a", None), ("b", "parce")):
+        path = tmp_path / folder / "results.json"
+        results = json.loads(path.read_text())
+        for entry in results["navigation"].values():
+            entry.update(estimator=used, mapper=used)
+        path.write_text(json.dumps(results))
+    rows = {r[2]: r for r in comparison_tables(collect_runs(tmp_path))["navigation"].rows}
+    assert rows["baseline"][:2] == ["—", "—"] and rows["baseline"][9] is None
+    assert rows["trajectory_both"][:2] == ["parce(value=1.0)", "none"]
+
+
 def test_failed_jobs_are_left_out_and_a_corrupt_file_is_named(tmp_path, caplog):
     _write_run(tmp_path / "ok", "none", "baseline", auroc=0.7, success=0.5)
     failed = tmp_path / "failed"
