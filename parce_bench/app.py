@@ -172,7 +172,7 @@ def composition_error(error: Exception, job: list[str]) -> str | None:
         except Exception:  # noqa: BLE001 — only a hint: the message stands without it
             node = None
         where = f"key '{name}' in '{parent}'" if parent else f"top-level key '{name}'"
-        known = f"; known: {', '.join(sorted(node))}" if node else ""
+        known = f"; known: {', '.join(sorted(node))}" if isinstance(node, DictConfig) else ""
         return f"Unknown {where}{known}."
     if isinstance(cause, ValidationError):
         return f"Bad value in {omegaconf_error_text(cause)}."

@@ -165,6 +165,7 @@ def test_misspelled_keys_wrong_types_and_bad_thresholds_fail_before_any_work(tmp
         (["estimator=knn", "estimator.kk=3"], "Unknown key 'kk' in 'estimator'; known: k, name."),
         (["estimator=knn", "estimator.k=abc"], "Bad value in 'estimator.k': Value 'abc'"),
         (["navigation.fit_steps=abc"], "Bad value in 'navigation.fit_steps': Value 'abc'"),
+        (["seed=5", "seed.x=1"], "Unknown key 'x' in 'seed'."),  # a number has no keys
         (["task=navigate", "planner.overall_threshold=1.5"], "lies outside [0, 1]"),
         (["task=navigate", "estimator=none", "navigation.overall_share=0.9"], "unfitted Constant"),
     ]:
