@@ -8,6 +8,7 @@ and caches the fitted state through the plugins' own ``save`` / ``load``.
 
 from __future__ import annotations
 
+import logging
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -20,6 +21,8 @@ from parce_bench.data import SPLITS, ImageSet
 from parce_bench.interfaces import OverallEstimator, PerceptionModels, RegionalMapper
 from parce_bench.registry import Registry, estimators, mappers
 from parce_bench.training import load_models, models_config
+
+log = logging.getLogger("parce_bench")
 
 if TYPE_CHECKING:
     from parce_bench.tasks import RunContext
@@ -73,7 +76,9 @@ def fit_cached(
     """Fit ``plugin`` on train/holdout, or load the fit cached for the same models and params.
 
     A ValueError of the fit is the plugin's check of a parameter against the models or data
-    (e.g. PaDiM's ``channels`` above the network's), raised as a :class:`ConfigError`.
+    (e.g. PaDiM's ``channels`` above the network's, or pytorch-ood's own ``k`` check), raised
+    as a :class:`ConfigError`; its traceback is logged at debug level
+    (``hydra.verbose=parce_bench``), in case it was a bug instead.
     """
     kind = "mapper" if isinstance(plugin, RegionalMapper) else "estimator"
 
@@ -83,6 +88,7 @@ def fit_cached(
         except ConfigError:
             raise
         except ValueError as error:
+            log.debug("The %s's fit raised:", kind, exc_info=True)
             raise ConfigError(f"Bad value in '{kind}' for these models: {error}") from error
 
     if not plugin.requires_fit:
