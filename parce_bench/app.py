@@ -198,8 +198,9 @@ def check_sweep_values(arguments: list[str]) -> str | None:
     from parce_bench.tasks import USER_ERRORS, check_config
 
     args = get_args_parser().parse_args(arguments)
-    skip = ("config_name", "config_path", "config_dir", "cfg", "info", "help", "hydra_help")
-    if any(getattr(args, flag, None) for flag in (*skip, "shell_completion", "experimental_rerun")):
+    elsewhere = ("config_name", "config_path", "config_dir", "experimental_rerun")
+    no_run = ("cfg", "info", "help", "hydra_help", "shell_completion")
+    if any(getattr(args, flag, None) for flag in (*elsewhere, *no_run)):
         return None
     axes: dict[str, list[str]] = {}
     try:
@@ -223,7 +224,7 @@ def check_sweep_values(arguments: list[str]) -> str | None:
                 )
                 if message is None:
                     continue  # Hydra reports it in its own words when the job starts
-                if not args.multirun and not is_multirun(arguments):
+                if not is_multirun(arguments):
                     return message
                 shown = " ".join(job) or "defaults"
                 return f"{message} (sweep job: {shown}; no job was started)"

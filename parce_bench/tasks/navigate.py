@@ -103,12 +103,10 @@ def _threshold_plan(
                     f"{kind} competency it is compared with is a probability."
                 )
         elif used and not nav.oracle and plugin is not None:
-            calibrated = forced_share is not None or not plugin.probabilistic
-            share = (
-                (nav.threshold_share if forced_share is None else forced_share)
-                if calibrated
-                else None
-            )
+            if forced_share is not None:
+                share = forced_share
+            elif not plugin.probabilistic:  # a score without a fixed range: calibrate it
+                share = nav.threshold_share
             if share is not None and not plugin.requires_fit:  # constant: no holdout scores
                 raise ConfigError(
                     f"navigation.{kind}_share calibrates on holdout ID data, which the "
