@@ -30,7 +30,8 @@ MAX_JOB_DIR_BYTES = 200
 #: Hydra settings for the tasks that write no run folder of their own — ``list`` prints,
 #: ``report`` writes into its sweep folder —: without them every call would leave an
 #: ``outputs/<date>/<time>/`` folder holding Hydra's config copy and a log. ``report`` keeps
-#: its log messages (a failed job left out) on the console.
+#: its log messages (a failed job left out) on the console, on stderr, so that its stdout
+#: holds the table alone.
 NO_OUTPUT_OVERRIDES = {
     "list": {
         "hydra.run.dir": ".",
@@ -42,6 +43,7 @@ NO_OUTPUT_OVERRIDES = {
         "hydra.run.dir": ".",
         "hydra.output_subdir": "null",
         "hydra/job_logging": "stdout",
+        "hydra.job_logging.handlers.console.stream": "ext://sys.stderr",
     },
 }
 

@@ -301,6 +301,11 @@ def test_report_on_a_folder_without_results(tmp_path):
     result = run_cli("task=report", cwd=tmp_path)
     assert result.returncode == 2 and "needs sweep_dir" in result.stderr
     assert not (tmp_path / "outputs").exists()  # a report writes into its sweep folder only
+    (tmp_path / "job").mkdir()
+    (tmp_path / "job" / "results.json").write_text('{"status": "failed", "error": "OSError"}')
+    result = run_cli("task=report", f"sweep_dir={tmp_path}", cwd=tmp_path)
+    assert result.returncode == 2 and "Left out 1 failed job(s)" in result.stderr
+    assert "Left out" not in result.stdout  # stdout is for the table
 
 
 def test_profile_defaults_are_the_default_preset():
