@@ -118,14 +118,19 @@ def _weighted(entries: list[dict[str, Any]], key: str) -> float | None:
     return float(np.average([v for v, _ in pairs], weights=weights))
 
 
-#: Estimator and mapper label of a planner that consulted no competency (the baseline).
+#: Estimator or mapper label of a planner that did not read it (both for the baseline).
 NO_COMPETENCY = "—"
 
 
+def did_not_read(result: dict[str, Any], kind: str) -> bool:
+    """Whether a navigation result's planner read no ``kind`` (estimator / mapper): the runner
+    records it as null then (older results without the key count as reading it)."""
+    return kind in result and result[kind] is None
+
+
 def consulted_no_competency(result: dict[str, Any]) -> bool:
-    """Whether a navigation result's planner read neither estimator nor mapper: the runner
-    records both as null then (older results without the keys count as consulting them)."""
-    return all(key in result and result[key] is None for key in ("estimator", "mapper"))
+    """Whether a navigation result's planner read neither estimator nor mapper."""
+    return did_not_read(result, "estimator") and did_not_read(result, "mapper")
 
 
 def _navigation_key(
@@ -134,20 +139,19 @@ def _navigation_key(
     """(estimator, mapper, planner) labels of a navigation result.
 
     Oracle runs take competency from the simulator's mask, whatever estimator and mapper the
-    config names, and a planner that consults no competency (the baseline) reads neither;
-    the planner label shows its parameters that differ from the defaults.
+    config names, and what a planner does not read (the map for ``turning_overall``, both for
+    the baseline) is ``—``; the planner label shows its parameters that differ from the
+    defaults.
     """
     node = config.get("planner") or {}
     planner_label = plugin_label("planner", node) if node.get("name") == planner else planner
     if (config.get("navigation") or {}).get("oracle"):
         return "oracle", "oracle", planner_label
-    if consulted_no_competency(result):
-        return NO_COMPETENCY, NO_COMPETENCY, planner_label
-    return (
-        plugin_label("estimator", config.get("estimator")),
-        plugin_label("mapper", config.get("mapper")),
-        planner_label,
+    estimator, mapper = (
+        NO_COMPETENCY if did_not_read(result, kind) else plugin_label(kind, config.get(kind))
+        for kind in ("estimator", "mapper")
     )
+    return estimator, mapper, planner_label
 
 
 def training_key(config: dict[str, Any]) -> str | None:

@@ -38,14 +38,14 @@ class Perception:
     Attributes:
         splits: ``train``, ``holdout``, ``test`` (ID) and ``ood`` image sets.
         models: the trained networks.
-        estimator: the fitted overall estimator.
-        mapper: the fitted regional mapper.
+        estimator: the fitted overall estimator (None when not asked for).
+        mapper: the fitted regional mapper (None when not asked for).
     """
 
     splits: dict[str, ImageSet]
     models: PerceptionModels
-    estimator: OverallEstimator
-    mapper: RegionalMapper
+    estimator: OverallEstimator | None
+    mapper: RegionalMapper | None
 
 
 def plugin_from_config(registry: Registry, node: DictConfig | dict | None, where: str) -> Any:
@@ -116,9 +116,16 @@ def load_splits_for(cfg: DictConfig, ctx: RunContext) -> dict[str, ImageSet]:
 
 
 def prepare_perception(
-    cfg: DictConfig, ctx: RunContext, splits: dict[str, ImageSet] | None = None
+    cfg: DictConfig,
+    ctx: RunContext,
+    splits: dict[str, ImageSet] | None = None,
+    *,
+    need_estimator: bool = True,
+    need_mapper: bool = True,
 ) -> Perception:
-    """Data, models, fitted estimator and mapper for ``cfg`` (``splits`` overrides the data)."""
+    """Data, models, fitted estimator and mapper for ``cfg`` (``splits`` overrides the data);
+    ``need_estimator`` / ``need_mapper`` False leave that plugin unfitted and None (a planner
+    that reads only one of the two)."""
     seed = int(cfg.seed)
     estimator = plugin_from_config(estimators, cfg.get("estimator"), "estimator")
     mapper = plugin_from_config(mappers, cfg.get("mapper"), "mapper")
@@ -132,6 +139,14 @@ def prepare_perception(
     return Perception(
         splits=splits,
         models=models,
-        estimator=fit_cached(estimator, cfg.estimator.name, models, splits, ctx.cache, key),
-        mapper=fit_cached(mapper, cfg.mapper.name, models, splits, ctx.cache, key),
+        estimator=(
+            fit_cached(estimator, cfg.estimator.name, models, splits, ctx.cache, key)
+            if need_estimator
+            else None
+        ),
+        mapper=(
+            fit_cached(mapper, cfg.mapper.name, models, splits, ctx.cache, key)
+            if need_mapper
+            else None
+        ),
     )

@@ -296,6 +296,37 @@ def test_the_runner_drives_a_plugin_rule_and_refuses_a_bare_planner():
         env.close()
 
 
+def test_a_planner_fits_only_the_competency_it_reads(tmp_path, models, quick_profile):
+    """turning_overall reads no map: its mapper is not fitted — a PaDiM asking for more
+    channels than the network has, which fails its fit, goes unnoticed — and is None, so the
+    run neither records it nor keys its trials on it; a regional planner leaves the estimator
+    out likewise, and trajectory_both fits both (and so meets the PaDiM's error)."""
+    from hydra import compose, initialize_config_module
+
+    from parce_bench.app import register_configs
+    from parce_bench.cache import ArtifactCache
+    from parce_bench.config import ConfigError
+    from parce_bench.navigation import NavigationConfig
+    from parce_bench.tasks import RunContext
+    from parce_bench.tasks.navigate import make_planner, perception
+
+    register_configs()
+    ctx = RunContext(output_dir=tmp_path, profile=quick_profile, cache=ArtifactCache())
+    base = ["task=navigate", "profile=quick", "estimator=knn", "mapper=padim"]
+
+    def parts(planner: str, *extra: str) -> dict:
+        with initialize_config_module(config_module="parce_bench.conf", version_base="1.3"):
+            cfg = compose("config", overrides=[*base, f"planner={planner}", *extra])
+        return perception(cfg, ctx, NavigationConfig(), make_planner(cfg))
+
+    overall_only = parts("turning_overall", "mapper.channels=100000")
+    assert overall_only["mapper"] is None and overall_only["estimator"].fitted_
+    map_only = parts("trajectory_regional", "estimator.k=100000")
+    assert map_only["estimator"] is None and map_only["mapper"].fitted_
+    with pytest.raises(ConfigError, match="channels=100000 exceeds"):
+        parts("trajectory_both", "mapper.channels=100000")
+
+
 def test_the_baseline_builds_no_dataset_or_model(tmp_path):
     """It consults no competency, so `task=navigate planner=baseline` trains nothing."""
     import os

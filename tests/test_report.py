@@ -112,19 +112,27 @@ def test_a_row_pooled_over_trainings_shows_their_count_and_range(tmp_path):
 
 
 def test_a_planner_that_read_no_competency_is_labelled_so(tmp_path):
-    """The runner records estimator and mapper as null for the baseline: its row names
-    neither, whatever the config's (unused) estimator and mapper were, nor any training."""
+    """The runner records what a planner did not read as null: the baseline's row names
+    neither estimator nor mapper, whatever the config's (unused) ones were, nor any training;
+    turning_overall's names no mapper."""
     _write_run(tmp_path / "a", "parce", "baseline", 0.7, 0.2)
     _write_run(tmp_path / "b", "parce", "trajectory_both", 0.7, 0.8)
-    for folder, used in (("a", None), ("b", "parce")):
+    _write_run(tmp_path / "c", "parce", "turning_overall", 0.7, 0.4)
+    for folder, estimator, mapper in (
+        ("a", None, None),
+        ("b", "parce", "none"),
+        ("c", "parce", None),
+    ):
         path = tmp_path / folder / "results.json"
         results = json.loads(path.read_text())
         for entry in results["navigation"].values():
-            entry.update(estimator=used, mapper=used)
+            entry.update(estimator=estimator, mapper=mapper)
         path.write_text(json.dumps(results))
     rows = {r[2]: r for r in comparison_tables(collect_runs(tmp_path))["navigation"].rows}
     assert rows["baseline"][:2] == ["—", "—"] and rows["baseline"][9] is None
     assert rows["trajectory_both"][:2] == ["parce(value=1.0)", "none"]
+    assert rows["turning_overall"][:2] == ["parce(value=1.0)", "—"]  # read no map
+    assert rows["turning_overall"][9] == 1  # but a trained model's score
 
 
 def test_failed_jobs_are_left_out_and_a_corrupt_file_is_named(tmp_path, caplog):

@@ -60,16 +60,24 @@ def make_planner(cfg: DictConfig) -> Any:
 def perception(
     cfg: DictConfig, ctx: Any, nav: NavigationConfig, planner: SamplingPlanner
 ) -> dict[str, Any]:
-    """The estimator and mapper the planner uses, fitted, and the holdout ID images (none for
-    the oracle or a planner that consults no competency: the baseline trains nothing)."""
+    """The estimator and mapper the planner uses, fitted, and the holdout ID images. What the
+    planner does not read is None (and neither fitted nor recorded): both for the oracle and
+    the baseline, which trains nothing, the mapper for ``turning_overall``, the estimator for
+    the regional planners."""
+    none = {"estimator": None, "mapper": None, "holdout": None}
     if nav.oracle or not (planner.uses_overall or planner.uses_regional):
-        return {"estimator": None, "mapper": None, "holdout": None}
-    estimator = plugin_from_config(estimators, cfg.get("estimator"), "estimator")
-    mapper = plugin_from_config(mappers, cfg.get("mapper"), "mapper")
-    if not (estimator.requires_fit or mapper.requires_fit):
-        return {"estimator": estimator, "mapper": mapper, "holdout": None}
+        return none
+    estimator = mapper = None
+    if planner.uses_overall:
+        estimator = plugin_from_config(estimators, cfg.get("estimator"), "estimator")
+    if planner.uses_regional:
+        mapper = plugin_from_config(mappers, cfg.get("mapper"), "mapper")
+    if not any(plugin is not None and plugin.requires_fit for plugin in (estimator, mapper)):
+        return {**none, "estimator": estimator, "mapper": mapper}
 
-    prepared = prepare_perception(cfg, ctx)
+    prepared = prepare_perception(
+        cfg, ctx, need_estimator=planner.uses_overall, need_mapper=planner.uses_regional
+    )
     return {
         "estimator": prepared.estimator,
         "mapper": prepared.mapper,
@@ -194,11 +202,15 @@ def run(cfg: DictConfig, ctx: Any) -> dict[str, Any]:
             seed=int(cfg.seed),
         )
         log.info("dynamics fit: %s", dynamics_fit.as_dict())
+
+    def read(kind: str) -> Any:  # the config of what the planner reads, for the setup's key
+        return None if parts[kind] is None else OmegaConf.to_container(cfg[kind], resolve=True)
+
     setup_key = config_hash(
         {
             "planner": {"name": name, **OmegaConf.to_container(cfg.planner, resolve=True)},
-            "estimator": None if nav.oracle else OmegaConf.to_container(cfg.estimator),
-            "mapper": None if nav.oracle else OmegaConf.to_container(cfg.mapper),
+            "estimator": read("estimator"),
+            "mapper": read("mapper"),
             "oracle": nav.oracle,
             "thresholds": used,
             "dynamics": dynamics_fit.as_dict() if dynamics_fit else None,
