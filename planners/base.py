@@ -58,7 +58,9 @@ DEFAULT_ROVER_WIDTH = 0.67
 
 @dataclass
 class SamplingPlannerParams:
-    """Parameters shared by all sampling planners (defaults: the paper's Table of parameters).
+    """Parameters shared by all sampling planners (defaults: the paper's Table of parameters,
+    except the options the README marks as ours: ``memory_replans``, ``detour_weight``,
+    ``levelled_projection``, and the ones that are off by default).
 
     Attributes:
         n_paths, horizon: sampled command sequences and their length in steps (dt = 0.1 s).
@@ -115,7 +117,8 @@ class SamplingPlannerParams:
             path that stops just short of an obstacle does not count as safe; 0 = the paper.
         stall_recovery: when the rover moved less than a quarter of the last plan's way
             (it pushes against something the map missed; :mod:`.stall`), back away with the
-            safe manoeuvre and remember the ground ahead of the bumper as blocked; False =
+            safe manoeuvre — and, in a planner with a memory, remember the ground ahead of
+            the bumper as blocked; False =
             the paper, which keeps pushing until the time limit.
         silent_map_response: for the "both" planners: when the overall competency is low but
             no pixel of the regional map is — the map cannot say where the unfamiliar thing

@@ -74,33 +74,46 @@ def collect_driving_data(
     Args:
         env: a Gymnasium env whose observation has a ``state`` ``[x, y, θ, v, ω]`` and whose
             action space is a Box of ``[v, ω]``.
-        steps: transitions to record (episodes are restarted when they end).
+        steps: free-driving transitions to record; steps in contact with an obstacle or
+            rolled over are driven but not recorded (episodes restart when they end or roll).
         seed: seeds the env and the command draws.
         segment_steps: each command is held for a random number of steps in this range.
+
+    Raises:
+        RuntimeError: fewer than ``steps`` free transitions after ``10 * steps`` steps.
     """
     rng = np.random.default_rng(seed)
     low, high = env.action_space.low, env.action_space.high
     observation, _ = env.reset(seed=seed)
     states, commands, next_states = [], [], []
     command, hold = None, 0
-    for _ in tqdm(range(steps), desc="driving data", unit="step", leave=False):
+    progress = tqdm(total=steps, desc="driving data", unit="step", leave=False)
+    for _ in range(10 * steps):
+        if len(states) == steps:
+            break
         if hold == 0:
             command = rng.uniform(low, high).astype(np.float32)
             hold = int(rng.integers(segment_steps[0], segment_steps[1] + 1))
         hold -= 1
         state = np.asarray(observation["state"], dtype=np.float64)
         observation, _, terminated, truncated, info = env.step(command)
-        if info.get("rollover", False):  # a rolled rover's speeds do not follow the model
-            observation, _ = env.reset(seed=int(rng.integers(1 << 31)))
-            continue
-        if info.get("collision", False):  # pushing against an obstacle: not free driving
-            continue
-        states.append(state)
-        commands.append(np.asarray(command, dtype=np.float64))
-        next_states.append(np.asarray(observation["state"], dtype=np.float64))
-        if terminated or truncated:
+        rolled = bool(info.get("rollover", False))
+        # a rolled rover's speeds do not follow the model; pushing against an obstacle is
+        # not free driving
+        if not (rolled or info.get("collision", False)):
+            states.append(state)
+            commands.append(np.asarray(command, dtype=np.float64))
+            next_states.append(np.asarray(observation["state"], dtype=np.float64))
+            progress.update()
+        if rolled or terminated or truncated:
             observation, _ = env.reset(seed=int(rng.integers(1 << 31)))
             hold = 0
+    progress.close()
+    if len(states) < steps:
+        raise RuntimeError(
+            f"Only {len(states)} of {steps} driving steps were free of contacts and rollovers "
+            f"in {10 * steps} steps: the scenario's ground is too crowded to fit dynamics on."
+        )
     return DrivingData(np.array(states), np.array(commands), np.array(next_states))
 
 

@@ -10,8 +10,8 @@ remembered cell is dropped like a path over low competency.
 
 A pixel that shows an upright object sees, on flat ground, a point at or behind the object's
 base, so remembered cells mark the object and the ground it hides — never ground in front of
-it. Only pixels whose ground point lies within ``max_range`` metres are remembered: far
-away, a pixel covers metres of ground.
+it. Only pixels whose ground point lies within the planner's ``memory_range`` metres are
+remembered: far away, a pixel covers metres of ground.
 """
 
 from __future__ import annotations

@@ -99,8 +99,9 @@ def in_field_of_view(camera: CameraModel, points: np.ndarray) -> np.ndarray:
     """Whether each path's points ``(N, K + 1, 2)`` (rover frame) stay in the camera's view.
 
     A path leaves the view when a point in front of the camera projects left or right of the
-    image. Points below the image's bottom edge (the ground just ahead of the bumper, which
-    the mast camera cannot see) or behind the camera (under the rover) do not count.
+    image — the camera's horizontal angle of view decides, also for the ground just ahead of
+    the bumper that projects below the image's bottom edge. Points behind the camera (under
+    the rover) do not count.
     """
     uv, in_front = camera.project_ground_points(points)
     sideways = (uv[..., 0] < 0) | (uv[..., 0] >= camera.width)
@@ -148,7 +149,7 @@ def horizon_mirror_rows(
     slope = rays[..., 2] / np.hypot(rays[..., 0], rays[..., 1])  # tan(elevation), falls downward
     rows_f = np.arange(camera.height, dtype=np.float64)
     mirror = np.full(slope.shape, np.nan)
-    for col in range(camera.width):  # once per camera, a few hundred columns
+    for col in range(camera.width):  # once per camera (every replan when levelled)
         column = slope[:, col]
         mirror[:, col] = np.interp(-column, column[::-1], rows_f[::-1], left=np.nan, right=np.nan)
     valid = (slope < 0) & np.isfinite(mirror)

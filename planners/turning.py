@@ -37,7 +37,8 @@ class TurningRegional(SamplingPlanner):
     uses_regional: ClassVar[bool] = True
 
     def front_region(self) -> np.ndarray:
-        """Pixels ``(H, W)`` of the footprint ahead (computed once per camera)."""
+        """Pixels ``(H, W)`` of the footprint ahead (computed again whenever the camera changes:
+        every replan with ``levelled_projection``)."""
         if getattr(self, "front_camera_", None) != self.view_camera_:
             self.front_mask_ = front_region_mask(
                 self.view_camera_,

@@ -62,6 +62,7 @@ def test_dynamics_fit_on_simulator_driving_data():
     env = make_env("habitat1", camera_every=10**9, image_height=48, image_width=64)
     data = collect_driving_data(env, 300, seed=1)
     env.close()
+    assert len(data.states) == len(data.commands) == len(data.next_states) == 300
     assert (data.states[:, 3] < -0.05).any()  # signed: the random commands back up too
     fit = fit_dynamics(data)
     assert 0.05 < fit.alpha <= 1.0 and 0.05 < fit.beta <= 1.0
