@@ -1,5 +1,5 @@
-# trajectory_both with the planner options that are off by default and the overall gate
-# lowered from the paper's 0.8: the README's "tuned + mirror_needs_top" planner (Planning and
+# trajectory_both with five planner options that are off by default switched on and the
+# overall gate lowered from the paper's 0.8: the README's "tuned + mirror_needs_top" planner (Planning and
 # navigation → Held-out seeds). Its PaRCE row also raises the regional score's z:
 #   python -m parce_bench task=navigate planner=trajectory_both_tuned mapper.z=4.0
 # Chosen on seeds 0–9; report on later ones (navigation.first_trial=10).
