@@ -132,6 +132,19 @@ class PlanningFrame:
     state: np.ndarray
 
 
+def check_command_range(planner: SamplingPlanner, low: np.ndarray, high: np.ndarray) -> None:
+    """Refuse sampling bounds outside the rover's command range ``[v, ω]`` (``low``, ``high``):
+    the simulator would clip such commands, so the planner's paths would not be the ones
+    driven."""
+    p = planner.params
+    if p.v_min < low[0] or p.v_max > high[0] or p.omega_max > min(high[1], -low[1]):
+        raise ConfigError(
+            f"planner.v_min={p.v_min:g}, v_max={p.v_max:g} m/s and omega_max={p.omega_max:g} "
+            f"rad/s must lie within the rover's commands: speed {low[0]:g} to {high[0]:g} m/s, "
+            f"turn rate {low[1]:g} to {high[1]:g} rad/s."
+        )
+
+
 # --- one trial ------------------------------------------------------------------------------
 def run_trial(
     env: Any,
@@ -147,9 +160,12 @@ def run_trial(
     Args:
         env: the Gymnasium env; ``env.unwrapped.render_camera()`` renders a fresh frame.
         planner: a set-up planner (its ``cmd_time`` sets the replanning period).
+        key: the setup's hash, stored with the trial (resuming finds a setup's trials by it).
+        tracker_params: the LQR tracker's weights and command bounds (default: the paper's).
         record: when a list, every replan's :class:`PlanningFrame` is appended (for GIFs).
     """
     require_sampling_planner(planner)
+    check_command_range(planner, env.action_space.low, env.action_space.high)
     sim = env.unwrapped
     dynamics = planner.dynamics_
     cmd_steps = max(1, round(planner.params.cmd_time / dynamics.dt))
