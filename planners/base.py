@@ -46,6 +46,7 @@ from .projection import (
     min_competency_along,
     mirror_above_horizon,
     to_rover_frame,
+    to_world_frame,
 )
 from .safe import backup_is_blocked, safe_manoeuvre, safe_turn_direction
 from .sampler import sample_commands
@@ -448,11 +449,7 @@ class SamplingPlanner(Planner):
         if not low.any():
             return
         forward, left = self.ground_[low].T
-        cos, sin = np.cos(state[2]), np.sin(state[2])
-        world = np.stack(
-            [state[0] + cos * forward - sin * left, state[1] + sin * forward + cos * left], 1
-        )
-        self.memory_.remember(world)
+        self.memory_.remember(to_world_frame(forward, left, state))
 
     def overall_is_low(self, observation: dict[str, Any], info: dict[str, Any]) -> bool:
         return self.overall_competency(observation, info) < self.overall_threshold_

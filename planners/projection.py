@@ -24,6 +24,16 @@ def to_rover_frame(xy: np.ndarray, state: np.ndarray) -> np.ndarray:
     return np.stack([forward, left], axis=-1)
 
 
+def to_world_frame(forward: np.ndarray, left: np.ndarray, pose: np.ndarray) -> np.ndarray:
+    """Ground-frame offsets ``forward``, ``left`` of a rover at ``pose`` [x, y, θ, ...] (the
+    last axis; leading axes broadcast with the offsets') → world points ``(..., 2)``."""
+    pose = np.asarray(pose, dtype=np.float64)
+    cos, sin = np.cos(pose[..., 2]), np.sin(pose[..., 2])
+    x = pose[..., 0] + cos * forward - sin * left
+    y = pose[..., 1] + sin * forward + cos * left
+    return np.stack([x, y], axis=-1)
+
+
 def ground_box(
     state: np.ndarray, rear: float, front: float, width: float, along: int, across: int
 ) -> np.ndarray:
@@ -33,10 +43,7 @@ def ground_box(
     forward, left = np.meshgrid(
         np.linspace(rear, front, along), np.linspace(-width / 2, width / 2, across)
     )
-    cos, sin = np.cos(state[2]), np.sin(state[2])
-    x = state[0] + cos * forward - sin * left
-    y = state[1] + sin * forward + cos * left
-    return np.stack([x.ravel(), y.ravel()], axis=1)
+    return to_world_frame(forward, left, state).reshape(-1, 2)
 
 
 def footprint_points(
@@ -64,15 +71,7 @@ def footprint_points(
         indexing="ij",
     )
     offsets = np.stack([along.ravel(), across.ravel()], axis=-1)  # (M, 2) in the pose frame
-    theta = paths[..., 2:3]
-    cos, sin = np.cos(theta), np.sin(theta)
-    world = np.stack(
-        [
-            paths[..., 0:1] + cos * offsets[:, 0] - sin * offsets[:, 1],
-            paths[..., 1:2] + sin * offsets[:, 0] + cos * offsets[:, 1],
-        ],
-        axis=-1,
-    )
+    world = to_world_frame(offsets[:, 0], offsets[:, 1], paths[..., None, :])
     return to_rover_frame(world, state)
 
 

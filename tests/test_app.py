@@ -320,6 +320,15 @@ def test_profile_defaults_are_the_default_preset():
     assert load_profile("default") == ProfileConfig()
 
 
+def test_the_navigation_node_is_navigation_configs_defaults():
+    """config.yaml spells the navigation node out (so `--cfg job` shows it): every field of
+    NavigationConfig, at its default."""
+    from parce_bench.navigation import NavigationConfig
+
+    config = yaml.safe_load((resources.files("parce_bench.conf") / "config.yaml").read_text())
+    assert config["navigation"] == dataclasses.asdict(NavigationConfig())
+
+
 @pytest.mark.parametrize(
     ("field", "value", "message"),
     [
