@@ -31,6 +31,7 @@ navigation:
   regional_share: null
   fit_dynamics: true
   fit_steps: 1500
+  fit_scenario: astro1
   resume: true
   first_trial: 0
   gif: true

@@ -56,6 +56,9 @@ class NavigationConfig:
             on the planner (``planner.overall_threshold``) still wins.
         fit_dynamics: fit α, β from simulator driving data (cached) instead of the paper's.
         fit_steps: transitions of driving data for the fit.
+        fit_scenario: the scenario whose ground the driving data are collected on — one for
+            every run, so that a trial's outcome does not depend on which other scenarios
+            its run holds.
         resume: skip trials already in ``trials.jsonl``.
         first_trial: index of the first trial: the trials of a run use seeds ``seed +
             first_trial`` onwards, so settings chosen on seeds 0–9 can be checked on trials
@@ -71,6 +74,7 @@ class NavigationConfig:
     regional_share: float | None = None
     fit_dynamics: bool = True
     fit_steps: int = 1500
+    fit_scenario: str = "astro1"
     resume: bool = True
     first_trial: int = 0
     gif: bool = True

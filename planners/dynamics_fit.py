@@ -17,7 +17,7 @@ from tqdm import tqdm
 from .dynamics import Dynamics
 
 #: Bump when :func:`collect_driving_data` changes, so cached fits are rebuilt.
-DRIVING_DATA_VERSION = 2
+DRIVING_DATA_VERSION = 3
 #: Fewer transitions than this give no meaningful least-squares gain.
 MIN_FIT_TRANSITIONS = 10
 

@@ -201,6 +201,7 @@ def test_null_groups_unknown_top_level_keys_and_stray_nodes_are_one_clear_line(t
             ("planner.n_paths=0", r"n_paths=0 \(must be ≥ 1\)"),
             ("planner.v_max=1.0", r"v_max=1 m/s .* within the rover's commands: speed -0.4 to"),
             ("planner.omega_max=0.5", r"omega_max=0.5 rad/s must lie within"),
+            ("navigation.fit_scenario=astro3", "Unknown scenario 'astro3'"),
         ]:
             with pytest.raises(ConfigError, match=message):
                 check_config(compose("config", overrides=[override]))

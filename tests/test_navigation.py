@@ -328,8 +328,9 @@ def test_a_planner_fits_only_the_competency_it_reads(tmp_path, models, quick_pro
         parts("trajectory_both", "mapper.channels=100000")
 
 
-def test_the_baseline_builds_no_dataset_or_model(tmp_path):
-    """It consults no competency, so `task=navigate planner=baseline` trains nothing."""
+def test_the_baseline_builds_no_dataset_or_model(tmp_path, quick_profile):
+    """It consults no competency, so `task=navigate planner=baseline` trains nothing; the
+    dynamics are fitted on `navigation.fit_scenario` (astro1), not on the run's scenario."""
     import os
 
     cache = tmp_path / "cache"
@@ -337,7 +338,7 @@ def test_the_baseline_builds_no_dataset_or_model(tmp_path):
         "task=navigate",
         "planner=baseline",
         "profile=quick",
-        "scenario=astro1",
+        "scenario=ladder2",
         "trials=1",
         "navigation.fit_steps=200",
         "navigation.gif=false",
@@ -350,3 +351,10 @@ def test_the_baseline_builds_no_dataset_or_model(tmp_path):
     assert sorted(p.name for p in cache.iterdir()) == ["dynamics"]  # no dataset, no models
     entry = json.loads((tmp_path / "run" / "results.json").read_text())["navigation"]["baseline"]
     assert entry["trials"] == 1 and entry["estimator"] is None and entry["mapper"] is None
+    size = {"image_height": quick_profile.image_height, "image_width": quick_profile.image_width}
+    env = make_env("astro1", camera_every=10**9, **size)
+    try:
+        on_astro1 = fit_dynamics(collect_driving_data(env, 200, seed=0))
+    finally:
+        env.close()
+    assert entry["dynamics"] == on_astro1.as_dict()

@@ -40,7 +40,7 @@ from parce_bench.planners.competency import (
 from parce_bench.planners.dynamics_fit import DynamicsFit
 from parce_bench.registry import estimators, mappers, planners
 from parce_bench.results import read_results, update_results
-from parce_bench.sim import make_env, scenarios_from_config
+from parce_bench.sim import load_scenario, make_env, scenarios_from_config
 from parce_bench.sim.env import sim_config
 from parce_bench.tasks import integer_setting
 
@@ -191,11 +191,12 @@ def run(cfg: DictConfig, ctx: Any) -> dict[str, Any]:
     used = thresholds(planner, parts, nav)
     dynamics_fit = None
     if nav.fit_dynamics:
+        driving = load_scenario(nav.fit_scenario)
         dynamics_fit = fitted_dynamics(
             ctx.cache,
-            lambda: make_env(scenarios[0], camera_every=NO_AUTOMATIC_FRAMES, **sim_options),
+            lambda: make_env(driving, camera_every=NO_AUTOMATIC_FRAMES, **sim_options),
             {
-                "scenario": dataclasses.asdict(scenarios[0]),
+                "scenario": dataclasses.asdict(driving),
                 "sim": dataclasses.asdict(sim_config(**sim_options)),
             },
             nav.fit_steps,
