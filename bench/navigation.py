@@ -7,7 +7,8 @@ For each planner it runs one trial (a 90 s scenario by default) and prints the w
 real-time factor (simulated seconds per wall second) and the split between render, estimator,
 mapper, planning and physics. The baseline measured in the same run is the simulator alone:
 the same scenario stepped for its whole time limit without rendering or planning; each
-trial's wall time is also printed as a ratio to it.
+trial's wall time is also printed as a ratio to it. Paths are rolled out with the paper's
+α and β (no dynamics fit: the timing does not depend on them).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import torch
 from hydra import compose, initialize_config_module
 
 from parce_bench.app import register_configs
-from parce_bench.config import to_dataclass
+from parce_bench.config import load_profile, to_dataclass
 from parce_bench.navigation import TIMING_PARTS, NavigationConfig, run_trial
 from parce_bench.registry import planners
 from parce_bench.sim import make_env
@@ -61,7 +62,13 @@ def main() -> None:
         f"torch threads: {torch.get_num_threads()}  scenario: {args.scenario}  "
         f"perception: {args.perception}"
     )
-    env = make_env(args.scenario, camera_every=NO_AUTOMATIC_FRAMES)
+    profile = load_profile(args.profile)  # the camera renders at the models' image size
+    env = make_env(
+        args.scenario,
+        camera_every=NO_AUTOMATIC_FRAMES,
+        image_height=profile.image_height,
+        image_width=profile.image_width,
+    )
     baseline = physics_only_seconds(env)
     limit = env.unwrapped.scenario.time_limit
     print(

@@ -412,7 +412,9 @@ class SamplingPlanner(Planner):
     ) -> np.ndarray | None:
         """Paths ``(N,)`` the competency rule allows, or None for the safe manoeuvre.
 
-        Record what was computed (``overall``, ``map``, ``min_competency``) in ``info``.
+        Record what was computed (``overall``, ``map``, ``min_competency``) in ``info``. This
+        default is the baseline's rule: the paths that stay in view, or every path when none
+        does — it reads no competency, so it never backs off.
         """
         return in_view if in_view.any() else np.ones(len(paths), dtype=bool)
 
