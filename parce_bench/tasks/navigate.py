@@ -111,13 +111,14 @@ def _threshold_plan(
                     f"{kind} competency it is compared with is a probability."
                 )
         elif used and not nav.oracle and plugin is not None:
+            setting = f"navigation.{kind}_share"
             if forced_share is not None:
                 share = forced_share
             elif not plugin.probabilistic:  # a score without a fixed range: calibrate it
-                share = nav.threshold_share
+                share, setting = nav.threshold_share, "navigation.threshold_share"
             if share is not None and not plugin.requires_fit:  # constant: no holdout scores
                 raise ConfigError(
-                    f"navigation.{kind}_share calibrates on holdout ID data, which the "
+                    f"{setting} calibrates on holdout ID data, which the "
                     f"unfitted {type(plugin).__name__} does not use; drop the share or "
                     "choose a fitted estimator / mapper."
                 )
