@@ -185,6 +185,10 @@ class SamplingPlannerParams:
     backup_checks_memory: bool = False
 
     def __post_init__(self) -> None:
+        step = Dynamics.dt  # the control step a safe manoeuvre is counted in
+        manoeuvre_steps = sum(
+            round(max(t, 0) / step) for t in (self.backup_time, self.safe_turn_time)
+        )
         rules = {  # field: (holds, the rule as the message states it)
             "alpha": (0 < self.alpha <= 1, "in (0, 1]"),
             "beta": (0 < self.beta <= 1, "in (0, 1]"),
@@ -193,6 +197,16 @@ class SamplingPlannerParams:
             "v_max": (self.v_max >= self.v_min, "≥ v_min"),
             "omega_max": (self.omega_max >= 0, "≥ 0"),
             "cmd_time": (self.cmd_time > 0, "> 0"),
+            "turn_time": (self.turn_time >= 0, "≥ 0"),
+            "heading_weight": (self.heading_weight >= 0, "≥ 0"),
+            "x_weight": (self.x_weight >= 0, "≥ 0"),
+            "y_weight": (self.y_weight >= 0, "≥ 0"),
+            "backup_time": (self.backup_time >= 0, "≥ 0"),
+            "safe_turn_time": (
+                self.safe_turn_time >= 0 and manoeuvre_steps >= 1,
+                f"≥ 0, and with backup_time at least one {step:g} s control step: a safe "
+                "manoeuvre of no steps would never end",
+            ),
             "arrival_radius": (self.arrival_radius > 0, "> 0"),
             "smooth_fraction": (0 <= self.smooth_fraction < 1, "in [0, 1)"),
             "front_distance": (self.front_distance > 0, "> 0"),

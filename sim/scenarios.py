@@ -176,5 +176,14 @@ def scenarios_from_config(node: Any) -> list[Scenario]:
 
         node = OmegaConf.to_container(node, resolve=True)
     if "names" in node:
-        return [load_scenario(str(n)) for n in node["names"]]
+        names = node["names"]
+        if not isinstance(names, list | tuple) or not names:
+            raise ConfigError(
+                f"scenario.names must be a non-empty list of names, e.g. "
+                f"scenario.names=[astro1,habitat1]; got {names!r}."
+            )
+        doubled = sorted({str(n) for n in names if list(names).count(n) > 1})
+        if doubled:
+            raise ConfigError(f"scenario.names lists {doubled} more than once.")
+        return [load_scenario(str(n)) for n in names]
     return [Scenario.from_dict(node)]

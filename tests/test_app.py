@@ -202,6 +202,9 @@ def test_null_groups_unknown_top_level_keys_and_stray_nodes_are_one_clear_line(t
             ("planner.v_max=1.0", r"v_max=1 m/s .* within the rover's commands: speed -0.4 to"),
             ("planner.omega_max=0.5", r"omega_max=0.5 rad/s must lie within"),
             ("navigation.fit_scenario=astro3", "Unknown scenario 'astro3'"),
+            ("scenario.names=[]", "scenario.names must be a non-empty list"),
+            ("scenario.names=astro1", "non-empty list of names.*got 'astro1'"),
+            ("scenario.names=[astro1,astro1]", r"lists \['astro1'\] more than once"),
         ]:
             with pytest.raises(ConfigError, match=message):
                 check_config(compose("config", overrides=[override]))

@@ -393,6 +393,14 @@ def test_planner_parameters_are_checked_and_setup_is_required():
         planners.create("baseline", alpha=2.0)  # at creation, not at setup
     with pytest.raises(ValueError, match="silent_map_cooldown"):
         planners.create("trajectory_both", silent_map_cooldown=-1)
+    # a safe manoeuvre of no steps would never end the replan: refused, not a hang
+    with pytest.raises(ValueError, match="safe manoeuvre of no steps would never end"):
+        planners.create("turning_overall", backup_time=0.0, safe_turn_time=0.04)
+    planners.create("turning_overall", backup_time=0.0, safe_turn_time=0.1)  # one step will do
+    with pytest.raises(ValueError, match=r"backup_time=-1.0 \(must be ≥ 0\)\.$"):
+        planners.create("turning_overall", backup_time=-1.0)
+    with pytest.raises(ValueError, match="heading_weight"):
+        planners.create("trajectory_both", heading_weight=-3.0)
     with pytest.raises(TypeError, match="no parameter"):
         planners.create("baseline", n_path=3)
     with pytest.raises(NotFittedError, match="setup"):

@@ -140,13 +140,14 @@ def check_config(cfg: DictConfig) -> None:
     planner = plugins.get("planner")
     if str(cfg.get("task")) in ("navigate", "pipeline") and isinstance(planner, SamplingPlanner):
         from parce_bench.navigation import check_command_range
-        from parce_bench.sim import load_scenario
+        from parce_bench.sim import load_scenario, scenarios_from_config
         from parce_bench.sim.env import ACTION_HIGH, ACTION_LOW
         from parce_bench.tasks.navigate import check_thresholds
 
         check_thresholds(planner, plugins.get("estimator"), plugins.get("mapper"), nav)
         check_command_range(planner, ACTION_LOW, ACTION_HIGH)
         load_scenario(nav.fit_scenario)  # an unknown name lists the known ones
+        scenarios_from_config(cfg.get("scenario") or "all")
 
 
 def make_context(cfg: DictConfig) -> RunContext:
