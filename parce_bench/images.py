@@ -55,9 +55,14 @@ def check_images(images: np.ndarray, expected_hw: tuple[int, int] | None = None)
         raise ImageInputError("Images contain NaN or inf values.")
     low, high = float(images.min()), float(images.max())
     if low < 0.0 or high > 1.0:
+        # a 0..255 image needs dividing; values just outside [0, 1] (rounding) need clipping
+        hint = (
+            "divide 0..255 images by 255 or pass them as uint8"
+            if high > 2.0
+            else "clip them, e.g. np.clip(images, 0, 1)"
+        )
         raise ImageInputError(
-            f"Float images must lie in [0, 1], got values in [{low:.3g}, {high:.3g}]; "
-            "divide uint8 images by 255 or pass them as uint8."
+            f"Float images must lie in [0, 1], got values in [{low!r}, {high!r}]; {hint}."
         )
     return images
 

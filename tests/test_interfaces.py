@@ -27,6 +27,8 @@ def test_uint8_and_float_give_the_same_tensor():
         (np.zeros((1, 8, 8, 3), np.int32), "dtype"),
         (np.full((1, 8, 8, 3), np.nan, np.float32), "NaN"),
         (np.full((1, 8, 8, 3), 2.0, np.float32), r"\[0, 1\]"),
+        (np.full((1, 8, 8, 3), 255.0, np.float32), "divide 0..255 images by 255"),
+        (np.full((1, 8, 8, 3), 1.0000001, np.float64), r"1\.0000001\]; clip them"),
         ([[1, 2, 3]], "numpy array"),
     ],
 )
