@@ -15,6 +15,7 @@ Conventions (stated once, tested in tests/test_interfaces.py):
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -69,6 +70,18 @@ class PerceptionModels:
             if net is not None:
                 net.eval()
         return self
+
+    def fingerprint(self) -> str:
+        """A hash of every network's weights: which trained models a saved fit belongs to."""
+        digest = hashlib.sha1()
+        for net in (self.classifier, self.autoencoder, self.inpainter):
+            if net is None:
+                digest.update(b"none")
+                continue
+            for name, tensor in net.state_dict().items():
+                digest.update(name.encode())
+                digest.update(tensor.detach().cpu().contiguous().numpy().tobytes())
+        return digest.hexdigest()[:16]
 
 
 class Plugin(ABC):  # noqa: B024 - abstract through its subclasses
@@ -163,10 +176,16 @@ class Plugin(ABC):  # noqa: B024 - abstract through its subclasses
         """Save parameters and learned state (no pickle: loadable with ``weights_only``)."""
         self._check_fitted()
         path = Path(path)
+        if path.is_dir():
+            raise IsADirectoryError(
+                f"{path} is a folder; save the plugin to a file, e.g. {path / 'plugin.pt'}."
+            )
+        models = getattr(self, "models_", None)
         payload = {
             "class": f"{type(self).__module__}:{type(self).__qualname__}",
             "params": self.get_params(),
             "state": _encode(self.get_state()),
+            "models": models.fingerprint() if isinstance(models, PerceptionModels) else None,
         }
         from parce_bench.cache import atomic_torch_save
 
@@ -187,14 +206,25 @@ class Plugin(ABC):  # noqa: B024 - abstract through its subclasses
             raise FileNotFoundError(f"No saved plugin at {path}.")
         try:
             payload = torch.load(Path(path), map_location="cpu", weights_only=True)
-        except Exception as error:
-            raise CorruptArtifactError(f"Cannot read saved plugin {path}: {error}") from error
+        except Exception as error:  # torch's words advise the unsafe weights_only=False
+            raise CorruptArtifactError(
+                f"Cannot read saved plugin {path}: not a file written by Plugin.save() "
+                f"({type(error).__name__}; cut or overwritten?)."
+            ) from error
         saved_class = payload.get("class") if isinstance(payload, dict) else None
         expected = f"{cls.__module__}:{cls.__qualname__}"
         if not saved_class:
             raise CorruptArtifactError(f"{path} is not a plugin saved by Plugin.save().")
         if saved_class != expected:
             raise TypeError(f"{path} holds a {saved_class}, not a {expected}.")
+        saved_models = payload.get("models")
+        other = isinstance(models, PerceptionModels) and saved_models != models.fingerprint()
+        if saved_models and other:
+            raise ValueError(
+                f"{path} was fitted on other models than the ones passed (another seed, "
+                "profile or training): load it with the models it was fitted on, or fit "
+                "again."
+            )
         plugin = cls(**payload["params"])
         plugin.models_ = models
         plugin.set_state(_decode(payload["state"]))

@@ -196,7 +196,19 @@ def test_load_needs_the_models_and_a_plugin_file(tmp_path):
     torch.save({"weights": torch.zeros(1)}, tmp_path / "other.pt")
     with pytest.raises(CorruptArtifactError, match="not a plugin saved by"):
         Fits.load(tmp_path / "other.pt", models)
+    (tmp_path / "junk.pt").write_bytes(b"not a torch file")
+    with pytest.raises(CorruptArtifactError, match="not a file written by Plugin.save") as junk:
+        Fits.load(tmp_path / "junk.pt", models)
+    assert "weights_only" not in str(junk.value)  # not torch's page of unsafe advice
+    with pytest.raises(IsADirectoryError, match="save the plugin to a file"):
+        Fits().fit(models, split, split).save(tmp_path)
     assert Fits.load(path, models).score(split.images).shape == (4,)
+    # a fit belongs to its models: other weights (another seed or profile) are refused
+    import dataclasses
+
+    other = dataclasses.replace(models, classifier=torch.nn.Linear(3, 2))
+    with pytest.raises(ValueError, match="fitted on other models"):
+        Fits.load(path, other)
 
 
 def test_parameter_types_beyond_the_scalars_are_left_to_the_plugin():
