@@ -86,12 +86,25 @@ def plugin_config_class(name: str, cls: type) -> type:
     )
 
 
+#: Plugins whose entry point failed to load, (group, name) → the error: the error when chosen.
+BROKEN_PLUGINS: dict[tuple[str, str], str] = {}
+
+
 def register_configs() -> None:
-    """Store a config node for every registered plugin in Hydra's ConfigStore."""
+    """Store a config node for every registered plugin in Hydra's ConfigStore; a plugin that
+    fails to import (another package's bug) is left out with a warning, so it stops only
+    the runs that choose it."""
     store = ConfigStore.instance()
     for group, registry in REGISTRIES.items():
         for name in registry.names():
-            store.store(group=group, name=name, node=plugin_config_class(name, registry.get(name)))
+            try:
+                cls = registry.get(name)
+            except (ImportError, TypeError) as error:
+                if (group, name) not in BROKEN_PLUGINS:
+                    print(f"parce_bench: warning: {error} Left out.", file=sys.stderr)
+                BROKEN_PLUGINS[(group, name)] = str(error)
+                continue
+            store.store(group=group, name=name, node=plugin_config_class(name, cls))
 
 
 def _choices(value: str) -> list[str]:
@@ -126,6 +139,8 @@ def check_overrides(overrides: list[str]) -> str | None:
                 return f"{key}=null: choose one of {', '.join(known)}."
             if choice not in known:
                 return unknown_name_message(key, choice, known)
+            if (key, choice) in BROKEN_PLUGINS:
+                return BROKEN_PLUGINS[(key, choice)]
     return None
 
 
@@ -268,8 +283,8 @@ def no_output_overrides(arguments: list[str]) -> tuple[int, list[str]]:
 def main() -> None:
     """Console entry point (``python -m parce_bench`` / ``parce-bench``)."""
     arguments = sys.argv[1:]
-    error = check_overrides(arguments)
     register_configs()
+    error = check_overrides(arguments)
     if error is None:
         error = check_sweep_values(arguments)
     if error is not None:

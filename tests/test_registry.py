@@ -85,3 +85,21 @@ def test_programmatic_registration_and_wrong_base():
 def test_unknown_parameter_is_a_clear_error():
     with pytest.raises(TypeError, match="no parameter"):
         _Doubler(scal=1.0)
+
+
+def test_a_broken_plugin_stops_only_the_runs_that_choose_it(monkeypatch, capsys):
+    """Another package's plugin that fails to import is left out of the configs with a
+    warning: every other command still works, and choosing it names the import error."""
+    from importlib.metadata import EntryPoint
+
+    from parce_bench.app import check_overrides, register_configs
+
+    real = estimators._entry_points()
+    broken = EntryPoint(name="broken", value="no_such_package:Broken", group=estimators.group)
+    monkeypatch.setattr(estimators, "_entry_points", lambda: {**real, "broken": broken})
+    monkeypatch.setattr("parce_bench.app.BROKEN_PLUGINS", {})
+    register_configs()
+    assert "plugin 'broken' (no_such_package:Broken) failed to import" in capsys.readouterr().err
+    assert check_overrides(["estimator=knn"]) is None
+    message = check_overrides(["task=evaluate", "estimator=broken"])
+    assert message is not None and "No module named 'no_such_package'" in message
