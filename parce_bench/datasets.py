@@ -39,12 +39,24 @@ from parce_bench.data import OOD_LABEL, ImageSet, load_splits, save_splits
 
 SPLIT_FRACTIONS = {"train": 0.72, "holdout": 0.18, "test": 0.10}
 LABELLINGS = ("simulator", "clusters")
+#: Fewest images of a class for which the 72/18/10 split leaves every split one of them.
+MIN_IMAGES_PER_CLASS = 6
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
 
 
 def generation_config(profile: ProfileConfig, seed: int):
     """The simulator's :class:`~parce_bench.sim.dataset.GenerationConfig` for a profile."""
     from parce_bench.sim.dataset import GenerationConfig
+    from parce_bench.sim.terrain import CLASS_NAMES
+
+    per_class = profile.id_images // len(CLASS_NAMES)
+    if per_class < MIN_IMAGES_PER_CLASS:  # refused before anything is rendered
+        raise ConfigError(
+            f"profile.id_images={profile.id_images} gives {per_class} images per terrain class "
+            f"({len(CLASS_NAMES)} classes); the 72/18/10 train/holdout/test split needs "
+            f"{MIN_IMAGES_PER_CLASS} per class: use profile.id_images ≥ "
+            f"{MIN_IMAGES_PER_CLASS * len(CLASS_NAMES)}."
+        )
 
     return GenerationConfig(
         image_height=profile.image_height,
@@ -151,7 +163,14 @@ def split_id(images: ImageSet, seed: int) -> dict[str, ImageSet]:
     """Split ID images 72/18/10 into train / holdout / test, separately within each class."""
     rng = np.random.default_rng(seed)
     parts: dict[str, list[np.ndarray]] = {name: [] for name in SPLIT_FRACTIONS}
-    for label in np.unique(images.labels):
+    labels, counts = np.unique(images.labels, return_counts=True)
+    if len(labels) == 0 or counts.min() < MIN_IMAGES_PER_CLASS:
+        smallest = f"class {labels[counts.argmin()]} has {counts.min()}" if len(labels) else "none"
+        raise ConfigError(
+            f"Too few ID images to split 72/18/10 into train / holdout / test: {smallest}; "
+            f"every class needs at least {MIN_IMAGES_PER_CLASS}."
+        )
+    for label in labels:
         index = rng.permutation(np.flatnonzero(images.labels == label))
         n_train = round(SPLIT_FRACTIONS["train"] * len(index))
         n_holdout = round(SPLIT_FRACTIONS["holdout"] * len(index))

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from parce_bench.config import ConfigError
 from parce_bench.data import ImageSet
 from parce_bench.interfaces import OverallEstimator, RegionalMapper
 from parce_bench.metrics import compare_groups
@@ -86,6 +87,10 @@ def evaluation_splits(splits: dict[str, ImageSet], limit: int | None) -> tuple[I
     """The test and OOD splits evaluation reads: the first ``limit`` images of each (None = all;
     the profile's ``eval_images``)."""
     test, ood = splits["test"], splits["ood"]
+    if len(ood) == 0:
+        raise ConfigError(
+            "The dataset has no OOD images to evaluate on (a data_dir needs an OOD/ folder)."
+        )
     if limit is None:
         return test, ood
     return test.subset(slice(0, limit)), ood.subset(slice(0, limit))

@@ -37,6 +37,9 @@ def test_evaluation_reads_the_profiles_share_of_test_and_ood(quick_dataset):
     full_test, full_ood = evaluation_splits(quick_dataset, limit=None)
     assert len(full_test) == len(quick_dataset["test"]) > 10
     assert len(full_ood) == len(quick_dataset["ood"])
+    no_ood = {**quick_dataset, "ood": quick_dataset["ood"].subset(slice(0, 0))}
+    with pytest.raises(ConfigError, match="no OOD images to evaluate on"):
+        evaluation_splits(no_ood, limit=None)  # a data_dir without OOD/
 
 
 def test_evaluate_writes_the_design_schema(tmp_path, quick_dataset, quick_profile, models):

@@ -122,6 +122,18 @@ def test_bring_your_own_image_folder(tmp_path, quick_dataset, quick_profile):
     np.testing.assert_array_equal(splits["ood"].masks, ood.masks[:4])
     with pytest.raises(ConfigError, match="needs an ID/<class>/ folder"):
         load_dataset(quick_profile, 0, data_dir=tmp_path / "OOD")
+    # five images of a class leave its test split empty: one line, not a training error
+    for extra in sorted((tmp_path / "ID" / "class_1").iterdir())[5:]:
+        extra.unlink()
+    with pytest.raises(ConfigError, match="class 1 has 5; every class needs at least 6"):
+        load_dataset(quick_profile, 0, data_dir=tmp_path, progress=False)
+
+
+def test_too_few_images_for_the_split_are_refused_before_rendering(tmp_path, quick_profile):
+    few = dataclasses.replace(quick_profile, id_images=6 * len(CLASS_NAMES) - 1)
+    with pytest.raises(ConfigError, match=rf"id_images={few.id_images} gives 5 images per terrain"):
+        load_dataset(few, 0, ArtifactCache(tmp_path), progress=False)
+    assert not any(tmp_path.iterdir())
 
 
 def test_task_data_prints_summary_and_writes_previews(tmp_path, quick_dataset):
