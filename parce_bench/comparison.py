@@ -188,10 +188,12 @@ def _across_trainings(
 def _navigation_table(runs: list[dict[str, Any]], scenario: str | None) -> Table | None:
     grouped: dict[tuple[str, str, str], list[tuple[dict[str, Any], str | None]]] = defaultdict(list)
     for run in runs:
-        config = run.get("config", {})
         for planner, result in run.get("navigation", {}).items():
             if not isinstance(result, dict):
                 continue
+            # an entry's own setup wins: a folder may hold planners run one after another
+            # (older results have none and take the folder's config)
+            config = {**run.get("config", {}), **(result.get("config") or {})}
             entry = result if scenario is None else result.get("per_scenario", {}).get(scenario)
             if entry:
                 trained = None if consulted_no_competency(result) else training_key(config)

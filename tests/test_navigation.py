@@ -351,6 +351,8 @@ def test_the_baseline_builds_no_dataset_or_model(tmp_path, quick_profile):
     assert sorted(p.name for p in cache.iterdir()) == ["dynamics"]  # no dataset, no models
     entry = json.loads((tmp_path / "run" / "results.json").read_text())["navigation"]["baseline"]
     assert entry["trials"] == 1 and entry["estimator"] is None and entry["mapper"] is None
+    assert entry["config"]["planner"]["name"] == "baseline"  # its own setup, for the report
+    assert entry["config"]["navigation"]["fit_steps"] == 200
     size = {"image_height": quick_profile.image_height, "image_width": quick_profile.image_width}
     env = make_env("astro1", camera_every=10**9, **size)
     try:
@@ -358,3 +360,26 @@ def test_the_baseline_builds_no_dataset_or_model(tmp_path, quick_profile):
     finally:
         env.close()
     assert entry["dynamics"] == on_astro1.as_dict()
+
+
+def test_a_rerun_of_another_config_into_a_finished_folder_warns(tmp_path, monkeypatch, caplog):
+    from hydra import compose, initialize_config_module
+
+    from parce_bench.app import register_configs
+    from parce_bench.tasks import run_task
+
+    monkeypatch.chdir(tmp_path)  # outside Hydra the run folder is the working directory
+    register_configs()
+    base = ["task=navigate", "planner=baseline", "profile=quick", "scenario=astro1", "trials=1"]
+    base += ["navigation.fit_steps=200", "navigation.gif=false", "navigation.plots=false"]
+    with initialize_config_module(config_module="parce_bench.conf", version_base="1.3"):
+        first = compose("config", overrides=base)
+        second = compose("config", overrides=[*base, "navigation.first_trial=1"])
+    run_task(first)
+    with caplog.at_level("INFO", logger="parce_bench"):
+        run_task(first)  # the same config: skipped, nothing replaced
+        assert "Skipping" in caplog.text and "another config" not in caplog.text
+        run_task(second)
+    assert "holds a complete result of another config" in caplog.text
+    trials = [json.loads(line) for line in (tmp_path / "trials.jsonl").read_text().splitlines()]
+    assert sorted(t["seed"] for t in trials) == [0, 1]  # both runs' trials kept

@@ -147,3 +147,16 @@ def test_failed_jobs_are_left_out_and_a_corrupt_file_is_named(tmp_path, caplog):
     (failed / "results.json").write_text('{"status": "compl')  # cut by a killed job
     with pytest.raises(CorruptArtifactError, match="failed/results.json is not valid JSON"):
         collect_runs(tmp_path)
+
+
+def test_a_navigation_entry_is_labelled_by_its_own_setup(tmp_path):
+    """Planners run into one folder one after another: each entry keeps the estimator it
+    ran with, though the folder's config is the last run's (here an evaluate of knn)."""
+    _write_run(tmp_path / "a", "knn", "turning_overall", 0.7, 0.4)
+    path = tmp_path / "a" / "results.json"
+    results = json.loads(path.read_text())
+    entry = results["navigation"]["turning_overall"]
+    entry["config"] = {"estimator": {"name": "softmax"}, "seed": 3}
+    path.write_text(json.dumps(results))
+    (row,) = comparison_tables(collect_runs(tmp_path))["navigation"].rows
+    assert row[0] == "softmax"

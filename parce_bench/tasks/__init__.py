@@ -191,6 +191,13 @@ def run_task(cfg: DictConfig) -> object:
             return read_results(ctx.output_dir)
         module = importlib.import_module(TASKS[name])
         if name in RESULT_TASKS:
+            earlier = read_results(ctx.output_dir)
+            if earlier.get("status") == "complete":  # of another config: finished_before
+                log.warning(
+                    "%s holds a complete result of another config; the sections this run "
+                    "writes replace theirs (each navigation entry keeps its own config).",
+                    ctx.output_dir,
+                )
             # a rerun into the same folder starts over unless the earlier run completed
             update_results(ctx.output_dir, {"status": "running", "error": None}, cfg)
         try:

@@ -46,6 +46,18 @@ from parce_bench.tasks import integer_setting
 
 log = logging.getLogger("parce_bench")
 
+#: The config keys a navigation entry records as its own setup (``navigation.<planner>.config``).
+ENTRY_CONFIG_KEYS = (
+    "estimator",
+    "mapper",
+    "planner",
+    "navigation",
+    "profile",
+    "seed",
+    "data_dir",
+    "data_labels",
+)
+
 #: Steps between automatic camera frames: never — the runner renders when it replans.
 NO_AUTOMATIC_FRAMES = 10**9
 
@@ -271,6 +283,14 @@ def run(cfg: DictConfig, ctx: Any) -> dict[str, Any]:
                 if parts[kind] is not None
             },
             "oracle": nav.oracle,
+            # this entry's own setup: planners run into one folder one after another keep
+            # theirs, whatever the top-level config (the last run's) says
+            "config": {
+                key: OmegaConf.to_container(cfg[key], resolve=True)
+                if isinstance(cfg[key], DictConfig)
+                else cfg[key]
+                for key in ENTRY_CONFIG_KEYS
+            },
             "real_time_factor": sum(t.navigation_time for t in mine) / wall if wall else None,
             "torch_threads": torch.get_num_threads(),
         }
