@@ -45,18 +45,31 @@ class NoResultsError(FileNotFoundError):
 def collect_runs(sweep_dir: str | Path) -> list[dict[str, Any]]:
     """Every ``results.json`` under ``sweep_dir`` (recursively), with its folder."""
     sweep_dir = Path(sweep_dir)
+    if sweep_dir.exists() and not sweep_dir.is_dir():
+        raise NoResultsError(f"sweep_dir {sweep_dir} is a file; give the folder of the runs.")
     if not sweep_dir.is_dir():
         raise NoResultsError(f"sweep_dir {sweep_dir} does not exist.")
-    runs, failed = [], []
+    runs, failed, unfinished = [], [], []
     for path in sorted(sweep_dir.rglob(RESULTS_FILE)):
-        data = read_results(path.parent)  # a corrupt file is named, never skipped silently
+        # a corrupt file is named, never skipped silently
+        data = read_results(path.parent, hint="delete that job's folder or rerun the job.")
         if data.get("status") == "failed":  # a job that ended with an error holds no result
             failed.append(f"{path.parent} ({data.get('error', 'no message')})")
+            continue
+        if data.get("status") == "running":  # still running, or killed: no whole result
+            unfinished.append(str(path.parent))
             continue
         data["_folder"] = str(path.parent)
         runs.append(data)
     if failed:
         log.warning("Left out %d failed job(s): %s", len(failed), "; ".join(failed))
+    if unfinished:
+        log.warning(
+            "Left out %d unfinished job(s) (still running, or killed; rerun the sweep to "
+            "finish them): %s",
+            len(unfinished),
+            "; ".join(unfinished),
+        )
     if not runs:
         raise NoResultsError(
             f"No {RESULTS_FILE} under {sweep_dir}: nothing to report. Run a sweep first, e.g. "

@@ -20,11 +20,11 @@ RESULTS_FILE = "results.json"
 FIX_HINT = "delete it, or run into a fresh folder (hydra.run.dir=<new folder>)."
 
 
-def read_results(folder: str | Path) -> dict[str, Any]:
+def read_results(folder: str | Path, hint: str = FIX_HINT) -> dict[str, Any]:
     """The results of a run folder ({} when it has none yet).
 
-    A cut or hand-edited file raises :class:`CorruptArtifactError` naming it (as
-    :func:`parce_bench.comparison.collect_runs` does for a sweep) instead of being overwritten.
+    A cut or hand-edited file raises :class:`CorruptArtifactError` naming it and ending with
+    ``hint`` (what to do about it) instead of being overwritten.
     """
     path = Path(folder) / RESULTS_FILE
     if not path.is_file():
@@ -32,10 +32,10 @@ def read_results(folder: str | Path) -> dict[str, Any]:
     try:
         results = json.loads(path.read_text())
     except ValueError as error:  # JSONDecodeError, or bytes that are not UTF-8
-        raise CorruptArtifactError(f"{path} is not valid JSON ({error}); {FIX_HINT}") from error
+        raise CorruptArtifactError(f"{path} is not valid JSON ({error}); {hint}") from error
     if not isinstance(results, dict):
         kind = type(results).__name__
-        raise CorruptArtifactError(f"{path} holds a JSON {kind}, not an object; {FIX_HINT}")
+        raise CorruptArtifactError(f"{path} holds a JSON {kind}, not an object; {hint}")
     return results
 
 

@@ -140,13 +140,19 @@ def test_failed_jobs_are_left_out_and_a_corrupt_file_is_named(tmp_path, caplog):
     failed = tmp_path / "failed"
     failed.mkdir()
     (failed / "results.json").write_text(json.dumps({"status": "failed", "error": "ConfigError"}))
+    killed = tmp_path / "killed"
+    killed.mkdir()
+    (killed / "results.json").write_text(json.dumps({"status": "running", "overall": {}}))
     with caplog.at_level("WARNING", logger="parce_bench"):
         runs = collect_runs(tmp_path)
     assert [Path(run["_folder"]).name for run in runs] == ["ok"]
     assert "Left out 1 failed job(s)" in caplog.text and "ConfigError" in caplog.text
+    assert "Left out 1 unfinished job(s)" in caplog.text and "killed" in caplog.text
     (failed / "results.json").write_text('{"status": "compl')  # cut by a killed job
-    with pytest.raises(CorruptArtifactError, match="failed/results.json is not valid JSON"):
+    with pytest.raises(CorruptArtifactError, match="not valid JSON .*rerun the job"):
         collect_runs(tmp_path)
+    with pytest.raises(NoResultsError, match="is a file; give the folder"):
+        collect_runs(failed / "results.json")
 
 
 def test_a_navigation_entry_is_labelled_by_its_own_setup(tmp_path):
