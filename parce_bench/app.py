@@ -13,6 +13,7 @@ import hashlib
 import itertools
 import logging
 import sys
+import warnings
 
 import hydra
 from hydra.core.config_store import ConfigStore
@@ -280,8 +281,15 @@ def no_output_overrides(arguments: list[str]) -> tuple[int, list[str]]:
     return last + 1, [f"{key}={value}" for key, value in settings.items()]
 
 
+def cli_warning(message: Warning | str, *_: object, **__: object) -> str:
+    """A warning as the command line shows it: one line, without the source line that
+    Python's default format adds (which means nothing to a user of the command)."""
+    return f"parce_bench: warning: {message}\n"
+
+
 def main() -> None:
     """Console entry point (``python -m parce_bench`` / ``parce-bench``)."""
+    warnings.formatwarning = cli_warning
     arguments = sys.argv[1:]
     register_configs()
     error = check_overrides(arguments)

@@ -17,6 +17,7 @@ from parce_bench.app import (
     MAX_JOB_DIR_BYTES,
     check_overrides,
     check_sweep_values,
+    cli_warning,
     is_multirun,
     job_dir_name,
     no_output_overrides,
@@ -403,3 +404,12 @@ def test_sweeps_the_check_cannot_compose_are_left_to_hydra(tmp_path):
     assert sorted(p.name for p in (tmp_path / "sweep").iterdir() if p.is_dir())[0].startswith(
         "estimator=knn"
     )
+
+
+def test_the_command_line_shows_a_warning_as_one_line():
+    import warnings
+
+    line = warnings.formatwarning  # the default shows the warning's source line
+    text = cli_warning(UserWarning("Rebuilding corrupt dataset"), UserWarning, "c.py", 9, "x()")
+    assert text == "parce_bench: warning: Rebuilding corrupt dataset\n"
+    assert "x()" in line(UserWarning("w"), UserWarning, "c.py", 9, "x()")
