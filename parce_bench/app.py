@@ -14,6 +14,7 @@ import itertools
 import logging
 import sys
 import warnings
+from pathlib import Path
 
 import hydra
 from hydra.core.config_store import ConfigStore
@@ -125,6 +126,8 @@ def check_overrides(overrides: list[str]) -> str | None:
             continue
         key, _, value = override.partition("=")
         key = key.lstrip("+~")
+        if key in ("hydra.run.dir", "hydra.sweep.dir") and Path(value.strip("'\"")).is_file():
+            return f"{key}={value} is a file; choose a folder for the run's outputs."
         if key not in (*REGISTRIES, *PRESET_GROUPS, "task"):
             continue
         known = known_names(key)
