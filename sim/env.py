@@ -30,7 +30,7 @@ import numpy as np
 from gymnasium import spaces
 
 from parce_bench.camera import CameraModel
-from parce_bench.config import ConfigError
+from parce_bench.config import ConfigError, check_field_types
 from parce_bench.sim.rendering import Frame, RenderConfig, object_mask
 from parce_bench.sim.rover import Rover, RoverConfig
 from parce_bench.sim.scenarios import Scenario, load_scenario
@@ -72,6 +72,10 @@ class SimConfig:
     rover: RoverConfig = field(default_factory=RoverConfig)
 
     def __post_init__(self) -> None:
+        try:  # "96" for 96 would fail deep inside the camera model
+            check_field_types(type(self), dataclasses.asdict(self), "")
+        except (TypeError, ValueError) as error:
+            raise ConfigError(str(error)) from None
         if self.camera_every < 1:
             raise ConfigError(
                 f"camera_every must be ≥ 1 (steps between frames), got {self.camera_every}."

@@ -294,6 +294,8 @@ def test_bad_input_gets_clear_errors():
         sim.make_env("astro1", camera_evry=3)
     with pytest.raises(ConfigError, match="Unknown simulator rover option"):
         sim.make_env("astro1", rover={"torque": 3})
+    with pytest.raises(ConfigError, match="image_height must be a whole number, got '96'"):
+        sim.make_env("astro1", image_height="96")
     with pytest.raises(ConfigError, match="Unknown object kind 'robot'"):
         Scenario.from_dict(
             {
