@@ -9,6 +9,7 @@ before any sweep job starts — with the known names and the closest match.
 from __future__ import annotations
 
 import dataclasses
+import fnmatch
 import hashlib
 import itertools
 import logging
@@ -128,9 +129,19 @@ def check_overrides(overrides: list[str]) -> str | None:
         key = key.lstrip("+~")
         if key in ("hydra.run.dir", "hydra.sweep.dir") and Path(value.strip("'\"")).is_file():
             return f"{key}={value} is a file; choose a folder for the run's outputs."
+        if value.strip().startswith("interval("):  # Hydra's basic sweeper refuses it mid-run
+            return (
+                f"{key}={value}: interval() is for sweepers that sample (e.g. Optuna); the "
+                f"basic sweeper takes lists: {key}=0.5,1,2 or '{key}=range(1,4)'."
+            )
         if key not in (*REGISTRIES, *PRESET_GROUPS, "task"):
             continue
         known = known_names(key)
+        pattern = value.strip()
+        if pattern.startswith("glob(") and pattern.endswith(")"):  # would launch no job
+            globs = [g.strip().strip("'\"") for g in pattern[len("glob(") : -1].split(",")]
+            if not any(fnmatch.fnmatch(name, g) for name in known for g in globs):
+                return f"{key}={value} matches no {key}; known: {', '.join(known)}."
         if value.strip().startswith("["):  # Hydra would merge the presets into one node
             names = value.strip().strip("[]")
             several = f"-m {key}={names}"

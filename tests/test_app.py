@@ -193,6 +193,11 @@ def test_null_groups_unknown_top_level_keys_and_stray_nodes_are_one_clear_line(t
         assert result.returncode == 2 and message in result.stderr, (args, result.stderr)
         assert "Traceback" not in result.stderr
     assert "scenario=null: choose one of all, astro1" in check_overrides(["scenario=null"])
+    assert "interval() is for sweepers that sample" in check_overrides(
+        ["estimator.k=interval(1,3)"]
+    )
+    assert "matches no estimator; known:" in check_overrides(["estimator=glob(zz*)"])
+    assert check_overrides(["estimator=glob(kn*)"]) is None  # knn
     (tmp_path / "a_file").write_text("")
     for key in ("hydra.run.dir", "hydra.sweep.dir"):
         assert "is a file; choose a folder" in check_overrides([f"{key}={tmp_path / 'a_file'}"])
