@@ -149,6 +149,8 @@ def check_overrides(overrides: list[str]) -> str | None:
                 several = f"scenario.names=[{names}] (one run), or {several} (a sweep)"
             choices = ", ".join(known)
             return f"{key}={value}: choose one name (known: {choices}); for several: {several}."
+        if not value.strip():  # Hydra would look for a file 'estimator/.yaml'
+            return f"{key}= needs a name: choose one of {', '.join(known)}."
         for choice in _choices(value):
             if choice == "null" and key != "task":  # Hydra's own error would be a traceback
                 return f"{key}=null: choose one of {', '.join(known)}."

@@ -198,6 +198,7 @@ def test_null_groups_unknown_top_level_keys_and_stray_nodes_are_one_clear_line(t
     )
     assert "matches no estimator; known:" in check_overrides(["estimator=glob(zz*)"])
     assert check_overrides(["estimator=glob(kn*)"]) is None  # knn
+    assert "estimator= needs a name: choose one of dice" in check_overrides(["estimator="])
     (tmp_path / "a_file").write_text("")
     for key in ("hydra.run.dir", "hydra.sweep.dir"):
         assert "is a file; choose a folder" in check_overrides([f"{key}={tmp_path / 'a_file'}"])
