@@ -123,8 +123,14 @@ def _metric_table(
     return Table(title=title, columns=columns, rows=rows, best=best)
 
 
+def _trials(entry: dict[str, Any]) -> int:
+    """An entry's trial count (one for a hand-written entry without it): its weight in a
+    pooled row and its share of the row's Trials column alike."""
+    return int(entry.get("trials", 1))
+
+
 def _weighted(entries: list[dict[str, Any]], key: str) -> float | None:
-    pairs = [(e.get(key), e.get("trials", 1)) for e in entries if e.get(key) is not None]
+    pairs = [(e.get(key), _trials(e)) for e in entries if e.get(key) is not None]
     if not pairs:
         return None
     weights = np.array([w for _, w in pairs], dtype=float)
@@ -237,7 +243,7 @@ def _navigation_table(runs: list[dict[str, Any]], scenario: str | None) -> Table
                 mapper,
                 planner,
                 *[_percent(_weighted(entries, key), key) for key in NAV_KEYS],
-                int(sum(e.get("trials", 0) for e in entries)),
+                sum(_trials(e) for e in entries),
                 *_across_trainings(pairs),
             ]
         )
