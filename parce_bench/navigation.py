@@ -349,9 +349,11 @@ TABLE_COLUMNS = [
 
 
 def navigation_table(section: dict[str, Any], title: str, scenario: str | None = None) -> Table:
-    """The paper's navigation table (rates in %), over all scenarios or one."""
+    """The paper's navigation table (rates in %), over all scenarios or one. The paper has no
+    rollover column: trials that rolled over (neither success nor timeout) are named in the
+    title, so that a row whose rates do not add up to 100 says why."""
     order = [p for p in PAPER_ROWS if p in section] + sorted(set(section) - set(PAPER_ROWS))
-    rows = []
+    rows, rolled = [], []
     for planner in order:
         entry = (
             section[planner] if scenario is None else section[planner]["per_scenario"].get(scenario)
@@ -359,6 +361,9 @@ def navigation_table(section: dict[str, Any], title: str, scenario: str | None =
         if entry is None:
             continue
         awareness, response = PAPER_ROWS.get(planner, ("?", "?"))
+        rollovers = round(entry.get("rollover_rate", 0.0) * entry.get("trials", 0))
+        if rollovers:
+            rolled.append(f"{planner} {rollovers} of {entry['trials']}")
         rows.append(
             [
                 planner,
@@ -371,6 +376,8 @@ def navigation_table(section: dict[str, Any], title: str, scenario: str | None =
                 entry["path_length"],
             ]
         )
+    if rolled:
+        title += f" (rolled over, neither success nor timeout: {', '.join(rolled)})"
     return Table(
         title=title,
         columns=TABLE_COLUMNS,

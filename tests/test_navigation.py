@@ -108,8 +108,11 @@ def test_summary_schema_rates_and_tables(tmp_path):
     table = navigation_table(section, "all")
     assert [row[0] for row in table.rows] == ["baseline", "trajectory_both"]
     assert "**100.0**" in table.to_markdown()  # best success rate in bold
+    # the paper's table has no rollover column: the title says why a row's rates fall short
+    assert table.title == "all (rolled over, neither success nor timeout: baseline 1 of 3)"
     per = navigation_table(section, "ladder1", scenario="ladder1")
     assert [row[0] for row in per.rows] == ["baseline"]
+    assert navigation_table(section, "astro1", scenario="astro1").title == "astro1"
     log = TrialLog(tmp_path)
     for trial in trials:
         log.append(trial)
