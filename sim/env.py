@@ -73,7 +73,8 @@ class SimConfig:
 
     def __post_init__(self) -> None:
         try:  # "96" for 96 would fail deep inside the camera model
-            check_field_types(type(self), dataclasses.asdict(self), "")
+            values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+            check_field_types(type(self), values, "")
         except (TypeError, ValueError) as error:
             raise ConfigError(str(error)) from None
         if self.camera_every < 1:

@@ -182,7 +182,7 @@ def scenarios_from_config(node: Any) -> list[Scenario]:
                 f"scenario.names must be a non-empty list of names, e.g. "
                 f"scenario.names=[astro1,habitat1]; got {names!r}."
             )
-        doubled = sorted({str(n) for n in names if list(names).count(n) > 1})
+        doubled = sorted({str(n) for n in names if names.count(n) > 1})
         if doubled:
             raise ConfigError(f"scenario.names lists {doubled} more than once.")
         return [load_scenario(str(n)) for n in names]

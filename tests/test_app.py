@@ -416,9 +416,6 @@ def test_sweeps_the_check_cannot_compose_are_left_to_hydra(tmp_path):
 
 
 def test_the_command_line_shows_a_warning_as_one_line():
-    import warnings
 
-    line = warnings.formatwarning  # the default shows the warning's source line
     text = cli_warning(UserWarning("Rebuilding corrupt dataset"), UserWarning, "c.py", 9, "x()")
-    assert text == "parce_bench: warning: Rebuilding corrupt dataset\n"
-    assert "x()" in line(UserWarning("w"), UserWarning, "c.py", 9, "x()")
+    assert text == "parce_bench: warning: Rebuilding corrupt dataset\n"  # no source line

@@ -286,10 +286,9 @@ def run(cfg: DictConfig, ctx: Any) -> dict[str, Any]:
             # this entry's own setup: planners run into one folder one after another keep
             # theirs, whatever the top-level config (the last run's) says
             "config": {
-                key: OmegaConf.to_container(cfg[key], resolve=True)
-                if isinstance(cfg[key], DictConfig)
-                else cfg[key]
-                for key in ENTRY_CONFIG_KEYS
+                key: value
+                for key, value in OmegaConf.to_container(cfg, resolve=True).items()
+                if key in ENTRY_CONFIG_KEYS
             },
             "real_time_factor": sum(t.navigation_time for t in mine) / wall if wall else None,
             "torch_threads": torch.get_num_threads(),
