@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from parce_bench.cache import CorruptArtifactError
 from parce_bench.config import ConfigError
 from parce_bench.interfaces import Plan
 from parce_bench.planners.base import SamplingPlanner
@@ -448,4 +449,10 @@ def fitted_dynamics(
         (folder / "fit.json").write_text(json.dumps(fit.as_dict(), indent=2))
 
     folder = cache.get_or_build("dynamics", key, build)
-    return DynamicsFit(**json.loads((folder / "fit.json").read_text()))
+    path = folder / "fit.json"
+    try:
+        return DynamicsFit.from_dict(json.loads(path.read_text()))
+    except ValueError as error:  # JSONDecodeError is a ValueError too
+        raise CorruptArtifactError(
+            f"{path} is not a dynamics fit ({error}); delete {folder} and rerun to fit again."
+        ) from error

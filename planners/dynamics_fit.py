@@ -8,7 +8,7 @@ exact (no grid search needed) and it is clipped to (0, 1]. Velocities are signed
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -61,6 +61,28 @@ class DynamicsFit:
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: Any) -> DynamicsFit:
+        """The fit :meth:`as_dict` wrote; ``ValueError`` names what a hand-edited one lacks."""
+        names = [f.name for f in fields(cls)]
+        if not isinstance(values, dict) or sorted(values) != sorted(names):
+            got = sorted(values) if isinstance(values, dict) else type(values).__name__
+            raise ValueError(f"a dynamics fit needs exactly the keys {names}; got {got}")
+        for name in names:
+            number = values[name]
+            if isinstance(number, bool) or not isinstance(number, (int, float)):
+                raise ValueError(f"a dynamics fit's {name!r} must be a number, got {number!r}")
+            if not np.isfinite(number):
+                raise ValueError(f"a dynamics fit's {name!r} must be finite, got {number!r}")
+        for name in ("alpha", "beta"):
+            if not 0.0 < values[name] <= 1.0:
+                raise ValueError(
+                    f"a dynamics fit's {name!r} must lie in (0, 1], got {values[name]}"
+                )
+        if values["dt"] <= 0:
+            raise ValueError(f"a dynamics fit's 'dt' must be positive, got {values['dt']}")
+        return cls(**values)
 
 
 def collect_driving_data(

@@ -5,9 +5,11 @@ import json
 import numpy as np
 import pytest
 
+from parce_bench.cache import MANIFEST, ArtifactCache, CorruptArtifactError, file_sha256
 from parce_bench.navigation import (
     TrialLog,
     TrialResult,
+    fitted_dynamics,
     navigation_section,
     navigation_table,
     run_trial,
@@ -67,6 +69,35 @@ def test_dynamics_fit_on_simulator_driving_data():
     fit = fit_dynamics(data)
     assert 0.05 < fit.alpha <= 1.0 and 0.05 < fit.beta <= 1.0
     assert fit.rmse_v < 0.2 and fit.rmse_position < 0.05
+
+
+def test_a_hand_edited_dynamics_fit_is_refused_in_plain_words(tmp_path):
+    cache = ArtifactCache(tmp_path)
+
+    def make_small_env():
+        return make_env("astro1", camera_every=10**9, image_height=48, image_width=64)
+
+    fit = fitted_dynamics(cache, make_small_env, {"scenario": "astro1"}, steps=40)
+    assert 0.0 < fit.alpha <= 1.0
+    (folder,) = (tmp_path / "dynamics").glob("[!.]*")  # not the lock file
+    fit_file = folder / "fit.json"
+    for edit, complaint in [
+        ({"alpha": fit.alpha}, "needs exactly the keys"),
+        ({**fit.as_dict(), "alpha": "0.3"}, "'alpha' must be a number"),
+        ({**fit.as_dict(), "beta": 1.7}, r"'beta' must lie in \(0, 1\]"),
+    ]:
+        fit_file.write_text(json.dumps(edit))
+        # rewrite the manifest's checksum, as a user editing the cache by hand might
+        manifest = json.loads((folder / MANIFEST).read_text())
+        manifest["files"]["fit.json"] = {
+            "size": fit_file.stat().st_size,
+            "sha256": file_sha256(fit_file),
+        }
+        (folder / MANIFEST).write_text(json.dumps(manifest))
+        with pytest.raises(
+            CorruptArtifactError, match=f"fit.json is not a dynamics fit .*{complaint}"
+        ):
+            fitted_dynamics(cache, make_small_env, {"scenario": "astro1"}, steps=40)
 
 
 def _fake(planner, scenario, seed, outcome, collision, time_s=50.0, length=30.0):
