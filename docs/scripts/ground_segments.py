@@ -2,13 +2,16 @@
 
     python docs/scripts/ground_segments.py                 # the main job's models
     python docs/scripts/ground_segments.py seed=1 --frames 200
+    python docs/scripts/ground_segments.py --pixels mapper=padim   # any mapper, per pixel
 
 A footprint reads the lower half of the image, so only segments lying mostly there matter to
 the planner. This scores every such segment of ``--frames`` ID test frames and as many OOD
 frames with PaRCE regional at ``z = 0`` (the segment score before any operating point) and
 prints, for thresholds that flag 0.5 / 1 / 5 / 10 % of the ID ground segments, the share of the
 obstacles' ground segments (at least half their pixels unfamiliar) below the threshold,
-counted in segments and in pixels, plus the AUROC of the two groups. ``z``, the map's 0.8
+counted in segments and in pixels, plus the AUROC of the two groups. ``--pixels`` does the
+same per pixel of the lower half (ID test pixels against unfamiliar OOD pixels) on any
+mapper's unsmoothed map, so other mappers can be put beside PaRCE. ``z``, the map's 0.8
 threshold and the overall gate only choose a point on this curve (exactly so within one class
 mix). Extra arguments are Hydra overrides of the run config (profile, seed, ``mapper.*``);
 the models come from the artifact cache (``PARCE_BENCH_CACHE``), trained first if missing.
@@ -59,21 +62,60 @@ def ground_segments(mapper, images: np.ndarray, masks: np.ndarray | None) -> np.
     return np.array(rows)
 
 
+def ground_pixels(mapper, images: np.ndarray, masks: np.ndarray | None) -> np.ndarray:
+    """The map's values on the lower half of each image (only unfamiliar ones if ``masks``)."""
+    values = []
+    for start in range(0, len(images), BATCH):
+        maps = mapper.map(images[start : start + BATCH])
+        lower = maps[:, maps.shape[1] // 2 :]
+        if masks is not None:
+            lower = lower[masks[start : start + BATCH, maps.shape[1] // 2 :]]
+        values.append(lower.ravel())
+    return np.concatenate(values)
+
+
+def print_curve(
+    familiar: np.ndarray, unfamiliar: np.ndarray, what: str, pixels: np.ndarray | None = None
+) -> None:
+    """Share of ``unfamiliar`` scores below thresholds that flag given shares of ``familiar``
+    (and, given each one's ``pixels``, the share of their pixels), then the AUROC."""
+    for share in FALSE_ALARM_SHARES:
+        flagged = unfamiliar < np.quantile(familiar, share)  # a lower score is less competent
+        line = f"ID {what} flagged {share:5.1%}: obstacle {what} flagged {flagged.mean():5.1%}"
+        if pixels is not None:
+            line += f" ({pixels[flagged].sum() / pixels.sum():5.1%} of their pixels)"
+        print(line)
+    truth = np.r_[np.zeros(len(familiar)), np.ones(len(unfamiliar))]
+    auroc = roc_auc_score(truth, -np.r_[familiar, unfamiliar])
+    print(f"AUROC, ID against obstacle {what}: {auroc:.3f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--frames", type=int, default=400, help="ID test and OOD frames each")
     parser.add_argument("--threads", type=int, default=2, help="torch threads")
+    parser.add_argument("--pixels", action="store_true", help="per pixel, any mapper")
     parser.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. seed=1")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     register_configs()
     with initialize_config_module(config_module="parce_bench.conf", version_base="1.3"):
-        cfg = compose(
-            "config", overrides=[f"torch_threads={args.threads}", "mapper=parce", *args.overrides]
-        )
+        cfg = compose("config", overrides=[f"torch_threads={args.threads}", *args.overrides])
     prepared = prepare_perception(cfg, make_context(cfg), need_estimator=False, need_mapper=True)
     test, ood = prepared.splits["test"], prepared.splits["ood"]
     n = args.frames
+    if args.pixels:
+        familiar = ground_pixels(prepared.mapper, test.images[:n], None)
+        unfamiliar = ground_pixels(prepared.mapper, ood.images[:n], ood.masks[:n])
+        print(
+            f"torch threads {torch.get_num_threads()}; mapper {cfg.mapper.name}; lower-half "
+            f"pixels: {len(familiar)} of {n} ID test frames, {len(unfamiliar)} unfamiliar ones "
+            f"of {n} OOD frames"
+        )
+        print_curve(familiar, unfamiliar, "ground pixels")
+        return
+    if cfg.mapper.name != "parce":
+        parser.error(f"segments are PaRCE's; use --pixels for mapper={cfg.mapper.name}")
     familiar = ground_segments(prepared.mapper, test.images[:n], None)
     segments = ground_segments(prepared.mapper, ood.images[:n], ood.masks[:n])
     obstacles = segments[segments[:, 2] >= 0.5]
@@ -82,17 +124,7 @@ def main() -> None:
         f"test frames, {len(obstacles)} obstacle segments ({int(obstacles[:, 1].sum())} px) "
         f"of {n} OOD frames"
     )
-    for share in FALSE_ALARM_SHARES:
-        threshold = np.quantile(familiar[:, 0], share)  # a lower score is less competent
-        flagged = obstacles[:, 0] < threshold
-        pixels = obstacles[flagged, 1].sum() / obstacles[:, 1].sum()
-        print(
-            f"ID ground segments flagged {share:5.1%}: obstacle ground segments flagged "
-            f"{flagged.mean():5.1%} ({pixels:5.1%} of their pixels)"
-        )
-    truth = np.r_[np.zeros(len(familiar)), np.ones(len(obstacles))]
-    auroc = roc_auc_score(truth, -np.r_[familiar[:, 0], obstacles[:, 0]])
-    print(f"AUROC, ID against obstacle ground segments: {auroc:.3f}")
+    print_curve(familiar[:, 0], obstacles[:, 0], "ground segments", pixels=obstacles[:, 1])
 
 
 if __name__ == "__main__":
