@@ -130,7 +130,16 @@ def load_dataset(
         if labels == "clusters":
             id_all = cluster_labelled(id_all, len(id_all.class_names), seed)
             ood = dataclasses.replace(ood, class_names=list(id_all.class_names))
-        splits = {**split_id(id_all, seed), "ood": ood}
+        try:
+            splits = {**split_id(id_all, seed), "ood": ood}
+        except ConfigError as error:
+            if labels != "clusters":
+                raise
+            raise ConfigError(
+                f"{error} With data_labels=clusters the classes are k-means clusters, which "
+                "can be small: give more ID images (profile.id_images, or more files in "
+                "data_dir) or use data_labels=simulator."
+            ) from error
         save_splits(folder, splits, meta={"key": key, "summary": summarize(splits)})
 
     folder = cache.get_or_build("dataset", key, build)
@@ -165,7 +174,11 @@ def split_id(images: ImageSet, seed: int) -> dict[str, ImageSet]:
     parts: dict[str, list[np.ndarray]] = {name: [] for name in SPLIT_FRACTIONS}
     labels, counts = np.unique(images.labels, return_counts=True)
     if len(labels) == 0 or counts.min() < MIN_IMAGES_PER_CLASS:
-        smallest = f"class {labels[counts.argmin()]} has {counts.min()}" if len(labels) else "none"
+        smallest = (
+            f"class '{images.class_names[labels[counts.argmin()]]}' has {counts.min()}"
+            if len(labels)
+            else "none"
+        )
         raise ConfigError(
             f"Too few ID images to split 72/18/10 into train / holdout / test: {smallest}; "
             f"every class needs at least {MIN_IMAGES_PER_CLASS}."

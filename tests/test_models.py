@@ -211,6 +211,8 @@ def test_task_train_prints_accuracy_and_misclassified(tmp_path, models):
     )
     assert result.returncode == 0, result.stderr[-2000:]
     assert "test images misclassified" in result.stdout
-    training = json.loads((tmp_path / "results.json").read_text())["training"]
+    results = json.loads((tmp_path / "results.json").read_text())
+    assert results["status"] == "complete" and results["error"] is None
+    training = results["training"]
     assert 0 < training["misclassified"] < training["test_images"]
     assert 0 < training["test_accuracy"] < 1

@@ -125,8 +125,12 @@ def test_bring_your_own_image_folder(tmp_path, quick_dataset, quick_profile):
     # five images of a class leave its test split empty: one line, not a training error
     for extra in sorted((tmp_path / "ID" / "class_1").iterdir())[5:]:
         extra.unlink()
-    with pytest.raises(ConfigError, match="class 1 has 5; every class needs at least 6"):
+    with pytest.raises(ConfigError, match="class 'class_1' has 5; every class needs at least 6"):
         load_dataset(quick_profile, 0, data_dir=tmp_path, progress=False)
+    # k-means puts a lone white frame in a cluster of its own: the message names the cause
+    Image.fromarray(np.full_like(train.images[0], 255)).save(tmp_path / "ID" / "class_1" / "w.png")
+    with pytest.raises(ConfigError, match="has 1; .* the classes are k-means clusters"):
+        load_dataset(quick_profile, 0, data_dir=tmp_path, labels="clusters", progress=False)
 
 
 def test_too_few_images_for_the_split_are_refused_before_rendering(tmp_path, quick_profile):
@@ -149,8 +153,9 @@ def test_task_data_prints_summary_and_writes_previews(tmp_path, quick_dataset):
     assert previews == {f"preview_{n}.png" for n in CLASS_NAMES} | {"preview_ood.png"}
     maps = {p.name for p in tmp_path.glob("map_*.png")}
     assert maps == {f"map_{n}.png" for n in ("astro1", "astro2", "habitat1", "ladder1", "ladder2")}
-    summary = json.loads((tmp_path / "results.json").read_text())["data"]
-    assert summary["splits"]["ood"]["images"] == len(quick_dataset["ood"])
+    results = json.loads((tmp_path / "results.json").read_text())
+    assert results["status"] == "complete" and results["error"] is None
+    assert results["data"]["splits"]["ood"]["images"] == len(quick_dataset["ood"])
 
 
 def _image_folder(root, ood_mask=True):
@@ -163,6 +168,34 @@ def _image_folder(root, ood_mask=True):
     Image.fromarray(rng.integers(0, 255, (48, 64, 3), np.uint8)).save(root / "OOD/o.png")
     Image.fromarray(np.full((48, 64), 255, np.uint8)).save(root / "OOD_masks/o.png")
     return root
+
+
+def test_evaluate_on_own_images_without_masks_leaves_out_only_the_regional_part(tmp_path):
+    rng = np.random.default_rng(0)
+    data_dir = tmp_path / "data"
+    for sub, count, shade in [("ID/dark", 8, 60), ("ID/light", 8, 190), ("OOD", 3, 120)]:
+        (data_dir / sub).mkdir(parents=True)
+        for i in range(count):
+            noise = rng.integers(-30, 30, (48, 64, 3))
+            image = np.clip(shade + noise, 0, 255).astype(np.uint8)
+            Image.fromarray(image).save(data_dir / sub / f"{i}.png")
+    result = run_cli(
+        "task=evaluate",
+        "profile=quick",
+        "estimator=softmax",
+        "mapper=parce",
+        f"data_dir={data_dir}",
+        f"hydra.run.dir={tmp_path / 'run'}",
+        cwd=tmp_path,
+        timeout=600,
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert f"data_dir={data_dir} has no OOD_masks/" in result.stderr
+    results = json.loads((tmp_path / "run" / "results.json").read_text())
+    assert results["status"] == "complete" and "regional" not in results
+    assert results["overall"]["correct_vs_ood"]["auroc"] is not None
+    assert (tmp_path / "run" / "overall.md").is_file()
+    assert not (tmp_path / "run" / "regional.md").exists()
 
 
 @pytest.mark.parametrize("damage", ["truncated", "not_an_image"])

@@ -164,8 +164,9 @@ def make_context(cfg: DictConfig) -> RunContext:
     return RunContext(output_dir=output_dir(), profile=profile, cache=ArtifactCache())
 
 
-#: Tasks whose run folder ends with a complete results.json (so a rerun can skip them).
-RESULT_TASKS = ("evaluate", "navigate", "pipeline")
+#: Tasks whose run folder ends with a complete results.json (so a rerun can skip them):
+#: all but ``list`` and ``report``, which write none.
+RESULT_TASKS = ("data", "train", "evaluate", "navigate", "pipeline")
 
 
 def finished_before(cfg: DictConfig, folder: Path) -> bool:

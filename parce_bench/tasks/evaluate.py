@@ -8,6 +8,8 @@ true mask.
 
 from __future__ import annotations
 
+import warnings
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -23,7 +25,8 @@ from parce_bench.evaluation import (
     metrics_table,
 )
 from parce_bench.evaluation_plots import plot_distributions, plot_examples
-from parce_bench.perception import Perception, prepare_perception
+from parce_bench.perception import Perception, load_splits_for, prepare_perception
+from parce_bench.reports import Table
 from parce_bench.results import update_results
 from parce_bench.tasks import RunContext
 
@@ -32,35 +35,42 @@ EXAMPLE_FRAMES = 4
 
 
 def evaluate(cfg: DictConfig, ctx: RunContext, perception: Perception) -> dict[str, Any]:
-    """Evaluate ``perception``'s estimator and mapper; write results, tables and plots."""
+    """Evaluate ``perception``'s estimator and mapper; write results, tables and plots.
+
+    Without a mapper (``perception.mapper`` None: OOD images without masks) only the overall
+    part is evaluated."""
     test, ood = evaluation_splits(perception.splits, ctx.profile.eval_images)
     config = EvaluationConfig()
+    out = ctx.output_dir
     overall, overall_groups = evaluate_overall(
         perception.estimator, perception.models.classifier, test, ood, config
     )
-    regional, regional_groups, ood_maps = evaluate_regional(perception.mapper, test, ood, config)
-    overall["estimator"], regional["mapper"] = cfg.estimator.name, cfg.mapper.name
-    out = ctx.output_dir
-    update_results(out, {"overall": overall, "regional": regional}, cfg)
-
-    tables = {
-        "overall": metrics_table(
+    overall["estimator"] = cfg.estimator.name
+    update_results(out, {"overall": overall}, cfg)
+    _write_table(
+        out,
+        "overall",
+        metrics_table(
             f"Overall competency: {cfg.estimator.name}",
             {cfg.estimator.name: overall},
             OVERALL_PAIRS,
         ),
-        "regional": metrics_table(
-            f"Regional competency: {cfg.mapper.name}",
-            {cfg.mapper.name: regional},
-            REGIONAL_PAIRS,
-        ),
-    }
-    for stem, table in tables.items():
-        table.write(out, stem)
-        print(table.to_markdown())
-
+    )
     plot_distributions(
         overall_groups, f"Overall competency ({cfg.estimator.name})", out / "overall_scores.png"
+    )
+    if perception.mapper is None:
+        return {"overall": overall}
+
+    regional, regional_groups, ood_maps = evaluate_regional(perception.mapper, test, ood, config)
+    regional["mapper"] = cfg.mapper.name
+    update_results(out, {"regional": regional}, cfg)
+    _write_table(
+        out,
+        "regional",
+        metrics_table(
+            f"Regional competency: {cfg.mapper.name}", {cfg.mapper.name: regional}, REGIONAL_PAIRS
+        ),
     )
     # pixel groups are large; a fixed-seed sample draws the same histogram shape
     rng = np.random.default_rng(0)
@@ -82,6 +92,23 @@ def evaluate(cfg: DictConfig, ctx: RunContext, perception: Perception) -> dict[s
     return {"overall": overall, "regional": regional}
 
 
+def _write_table(out: Path, stem: str, table: Table) -> None:
+    table.write(out, stem)
+    print(table.to_markdown())
+
+
 def run(cfg: DictConfig, ctx: RunContext) -> dict[str, Any]:
-    """Fit the chosen estimator and mapper (cached) and evaluate them; see the module."""
-    return evaluate(cfg, ctx, prepare_perception(cfg, ctx))
+    """Fit the chosen estimator and mapper (cached) and evaluate them; see the module.
+
+    OOD images without masks (a ``data_dir`` without ``OOD_masks/``) cannot score a map: the
+    mapper is then neither fitted nor evaluated, with a warning, and the overall part runs."""
+    splits = load_splits_for(cfg, ctx)
+    with_masks = splits["ood"].masks is not None
+    if not with_masks:
+        warnings.warn(
+            f"data_dir={cfg.get('data_dir')} has no OOD_masks/, so the regional evaluation "
+            "(which needs each OOD image's unfamiliar pixels) is left out; add "
+            "OOD_masks/<same name>.png to get it.",
+            stacklevel=2,
+        )
+    return evaluate(cfg, ctx, prepare_perception(cfg, ctx, splits, need_mapper=with_masks))
