@@ -248,8 +248,15 @@ def check_sweep_values(arguments: list[str]) -> str | None:
             )
     except HydraException:  # e.g. a glob, which needs Hydra's config loader
         return None
+    jobs = sweep_jobs_to_check(axes)
+    if len(jobs) > MAX_CHECKED_JOBS:
+        warnings.warn(
+            f"The sweep has {len(jobs)} job configs to check; the first {MAX_CHECKED_JOBS} are "
+            "checked before any job starts, the others by each job as it starts.",
+            stacklevel=2,
+        )
     with initialize_config_module("parce_bench.conf", version_base="1.3"):
-        for job in sweep_jobs_to_check(axes)[:MAX_CHECKED_JOBS]:
+        for job in jobs[:MAX_CHECKED_JOBS]:
             try:
                 check_config(compose("config", overrides=job))
             except (HydraException, OmegaConfBaseException, *USER_ERRORS) as error:

@@ -399,6 +399,16 @@ def test_a_sweep_check_covers_every_value_at_the_cost_of_a_sum():
     }
 
 
+def test_a_sweep_beyond_the_checked_jobs_says_what_goes_unchecked(monkeypatch):
+    register_configs()
+    monkeypatch.setattr(app, "MAX_CHECKED_JOBS", 1)
+    sweep = ["-m", "estimator=knn,softmax", "planner.overall_threshold=1.5"]
+    with pytest.warns(UserWarning, match="has 2 job configs to check; the first 1 are checked"):
+        assert check_sweep_values(sweep) is None  # softmax's bad threshold is the job's to find
+    monkeypatch.setattr(app, "MAX_CHECKED_JOBS", 64)
+    assert "lies outside [0, 1]" in check_sweep_values(sweep)
+
+
 def test_sweeps_the_check_cannot_compose_are_left_to_hydra(tmp_path):
     """A glob and a value that needs the running job (``${hydra:job.num}``) still run."""
     result = run_cli(
