@@ -191,7 +191,7 @@ def composition_error(error: Exception, job: list[str]) -> str | None:
     keys its node does take) or a value of the wrong type —, else None (Hydra's own words)."""
     from omegaconf.errors import ConfigAttributeError, ConfigKeyError, ValidationError
 
-    from parce_bench.config import omegaconf_error_text
+    from parce_bench.config import omegaconf_error_text, unknown_keys_message
 
     cause = error.__cause__
     key = str(getattr(cause, "full_key", "") or "")
@@ -205,9 +205,7 @@ def composition_error(error: Exception, job: list[str]) -> str | None:
             node = OmegaConf.select(node, parent) if parent else node
         except Exception:  # noqa: BLE001 — only a hint: the message stands without it
             node = None
-        where = f"key '{name}' in '{parent}'" if parent else f"top-level key '{name}'"
-        known = f"; known: {', '.join(sorted(node))}" if isinstance(node, DictConfig) else ""
-        return f"Unknown {where}{known}."
+        return unknown_keys_message([name], parent, node if isinstance(node, DictConfig) else ())
     if isinstance(cause, ValidationError):
         return f"Bad value in {omegaconf_error_text(cause)}."
     return None

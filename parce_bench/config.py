@@ -12,6 +12,7 @@ import math
 import numbers
 import types
 import typing
+from collections.abc import Iterable
 from dataclasses import dataclass
 from importlib import resources
 from typing import Any, TypeVar
@@ -168,6 +169,17 @@ def omegaconf_error_text(error: Exception, where: str = "") -> str:
     return f"'{key}': {what}" if key else what
 
 
+def unknown_keys_message(unknown: list[str], where: str, known: Iterable[str]) -> str:
+    """The one wording of an unknown config key, whichever check finds it: ``Unknown key 'kk'
+    in 'estimator'; known: k, name.`` (``where`` empty: a top-level key)."""
+    names = ", ".join(f"'{name}'" for name in sorted(unknown))
+    place = f" in '{where}'" if where else ""
+    kind = "top-level key" if not where else "key"
+    plural = "s" if len(unknown) > 1 else ""
+    listed = ", ".join(sorted(known))
+    return f"Unknown {kind}{plural} {names}{place}{'; known: ' + listed if listed else ''}."
+
+
 def to_dataclass(node: DictConfig | dict[str, Any] | None, cls: type[T], where: str) -> T:
     """Build the dataclass ``cls`` from a config node, refusing unknown keys and bad values.
 
@@ -181,7 +193,7 @@ def to_dataclass(node: DictConfig | dict[str, Any] | None, cls: type[T], where: 
     known = {f.name for f in dataclasses.fields(cls)}
     unknown = sorted(set(data) - known)
     if unknown:
-        raise ConfigError(f"Unknown key(s) {unknown} in '{where}'; allowed keys: {sorted(known)}.")
+        raise ConfigError(unknown_keys_message(unknown, where, known))
     try:
         schema = OmegaConf.structured(cls)
         merged = OmegaConf.merge(schema, data)

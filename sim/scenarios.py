@@ -25,7 +25,7 @@ import numpy as np
 import yaml
 from matplotlib.path import Path as PolygonPath
 
-from parce_bench.config import ConfigError
+from parce_bench.config import ConfigError, unknown_keys_message
 from parce_bench.registry import unknown_name_message
 from parce_bench.sim.assets import OBJECT_KINDS
 from parce_bench.sim.world import PlacedObject
@@ -63,9 +63,7 @@ class Scenario:
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(data) - known)
         if unknown:
-            raise ConfigError(
-                f"Unknown key(s) {unknown} in scenario '{name}'; allowed keys: {sorted(known)}."
-            )
+            raise ConfigError(unknown_keys_message(unknown, f"scenario {name}", known))
         try:
             obstacles = tuple(PlacedObject(**dict(o)) for o in data.get("obstacles") or ())
             scenario = cls(

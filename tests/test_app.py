@@ -186,7 +186,7 @@ def test_misspelled_keys_wrong_types_and_bad_thresholds_fail_before_any_work(tmp
 def test_null_groups_unknown_top_level_keys_and_stray_nodes_are_one_clear_line(tmp_path):
     for args, message in [
         (("estimator=null",), "estimator=null: choose one of"),
-        (("+trails=3",), "Unknown top-level key(s) ['trails']"),
+        (("+trails=3",), "Unknown top-level key 'trails'; known: data_dir, data_labels,"),
         (("estimator=odin", "estimator.eps=inf"), "eps must be a finite number, got inf"),
     ]:
         result = run_cli("task=list", *args, cwd=tmp_path)
@@ -207,7 +207,7 @@ def test_null_groups_unknown_top_level_keys_and_stray_nodes_are_one_clear_line(t
     register_configs()
     with initialize_config_module(config_module="parce_bench.conf", version_base="1.3"):
         for override, message in [
-            ("+navigation.speedup=2", r"Unknown key\(s\) \['speedup'\] in 'navigation'"),
+            ("+navigation.speedup=2", r"Unknown key 'speedup' in 'navigation'; known: fir"),
             ("planner.n_paths=0", r"n_paths=0 \(must be ≥ 1\)"),
             ("planner.v_max=1.0", r"v_max=1 m/s .* within the rover's commands: speed -0.4 to"),
             ("planner.omega_max=0.5", r"omega_max=0.5 rad/s must lie within"),

@@ -18,7 +18,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from parce_bench.cache import ArtifactCache, CorruptArtifactError
-from parce_bench.config import ConfigError, ProfileConfig, to_dataclass
+from parce_bench.config import ConfigError, ProfileConfig, to_dataclass, unknown_keys_message
 from parce_bench.images import ImageInputError
 from parce_bench.interfaces import NonFiniteOutputError, NotFittedError
 from parce_bench.registry import UnknownNameError
@@ -127,7 +127,7 @@ def check_config(cfg: DictConfig) -> None:
     known = top_level_keys()
     unknown = sorted(set(cfg) - known)
     if unknown:
-        raise ConfigError(f"Unknown top-level key(s) {unknown}; known: {sorted(known)}.")
+        raise ConfigError(unknown_keys_message(unknown, "", known))
     to_dataclass(cfg.get("profile"), ProfileConfig, "profile")
     for key, minimum in (("seed", 0), ("trials", 1), ("torch_threads", 1)):
         integer_setting(cfg, key, minimum)
