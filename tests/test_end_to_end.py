@@ -60,6 +60,10 @@ def test_sweep_then_resume_then_report(tmp_path, models):
     assert report.returncode == 0, report.stderr[-3000:]
     table = (tmp_path / "sweep" / "report" / "overall.md").read_text()
     assert "| energy |" in table and "| softmax |" in table
+    assert (
+        report.stdout.strip() == (tmp_path / "sweep" / "report" / "tables.md").read_text().strip()
+    )
+    assert f"Comparison of 2 runs written to {tmp_path / 'sweep' / 'report'}" in report.stderr
     assert "**" in table  # best values in bold
     assert (tmp_path / "sweep" / "report" / "overall.tex").is_file()
 

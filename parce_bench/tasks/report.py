@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from omegaconf import DictConfig
@@ -31,5 +32,7 @@ def run(cfg: DictConfig, ctx: RunContext) -> dict[str, str]:
     text = "\n".join(markdown)
     (folder / "tables.md").write_text(text)
     print(text)
-    print(f"Comparison of {len(runs)} runs written to {folder}")
+    # stdout holds only the tables, so `task=report ... > tables.md` captures just them
+    runs_text = f"{len(runs)} run{'s' if len(runs) != 1 else ''}"
+    print(f"Comparison of {runs_text} written to {folder}", file=sys.stderr)
     return {stem: table.to_markdown() for stem, table in tables.items()}
