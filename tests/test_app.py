@@ -334,6 +334,18 @@ def test_profile_defaults_are_the_default_preset():
     assert load_profile("default") == ProfileConfig()
 
 
+@pytest.mark.parametrize("name", ["quick", "default", "paper"])
+def test_every_profile_lists_every_field_so_each_takes_a_plain_override(name):
+    preset = yaml.safe_load(
+        (resources.files("parce_bench.conf") / f"profile/{name}.yaml").read_text()
+    )
+    assert set(preset) == {field.name for field in dataclasses.fields(ProfileConfig)}
+    register_configs()
+    with initialize_config_module("parce_bench.conf", version_base="1.3"):
+        cfg = compose("config", overrides=[f"profile={name}", "profile.inpainter_free_holes=0.25"])
+    assert to_dataclass(cfg.profile, ProfileConfig, "profile").inpainter_free_holes == 0.25
+
+
 def test_the_navigation_node_is_navigation_configs_defaults():
     """config.yaml spells the navigation node out (so `--cfg job` shows it): every field of
     NavigationConfig, at its default."""

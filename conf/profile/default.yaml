@@ -7,6 +7,7 @@ ood_images: 800
 epochs: 30
 autoencoder_epochs: 16
 inpainter_epochs: 10
+inpainter_free_holes: 0.5  # share of training holes that are random ellipses, not segments
 batch_size: 64
 patience: 4
 training_threads: 2

@@ -7,6 +7,7 @@ ood_images: 1200
 epochs: 50
 autoencoder_epochs: 50
 inpainter_epochs: 20
+inpainter_free_holes: 0.5  # share of training holes that are random ellipses, not segments
 batch_size: 128
 patience: 5
 training_threads: 2

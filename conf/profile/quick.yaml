@@ -7,6 +7,7 @@ ood_images: 96
 epochs: 4
 autoencoder_epochs: 4
 inpainter_epochs: 2
+inpainter_free_holes: 0.5  # share of training holes that are random ellipses, not segments
 batch_size: 32
 patience: 2
 training_threads: 1  # tests run one pytest worker per core
