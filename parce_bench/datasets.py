@@ -16,7 +16,9 @@ the config that determines them (:func:`dataset_key`); later calls load them fro
       data_dir/OOD_masks/**/<stem>.png optional masks (non-zero = unfamiliar), same relative
                                        path and file stem as the OOD image
 
-  Images are resized to the profile's size.
+  Images (8 bits per channel) are resized to the profile's size. Folders and files whose
+  name starts with ``.`` (``.ipynb_checkpoints``) and ``__MACOSX`` are skipped; a class
+  folder without images is refused. Without masks the regional evaluation is left out.
 """
 
 from __future__ import annotations
@@ -39,6 +41,8 @@ from parce_bench.data import OOD_LABEL, ImageSet, load_splits, save_splits
 
 SPLIT_FRACTIONS = {"train": 0.72, "holdout": 0.18, "test": 0.10}
 LABELLINGS = ("simulator", "clusters")
+#: Pillow modes of 8 bits per channel, which convert to RGB without loss of range.
+EIGHT_BIT_MODES = ("RGB", "RGBA", "L", "LA", "P", "PA", "CMYK", "YCbCr", "1")
 #: Fewest images of a class for which the 72/18/10 split leaves every split one of them.
 MIN_IMAGES_PER_CLASS = 6
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
@@ -231,8 +235,18 @@ def _checked_folder(data_dir: str | Path) -> Path:
     return folder
 
 
+def _hidden(name: str) -> bool:
+    """Tool and OS clutter (``.ipynb_checkpoints``, ``.DS_Store``, ``__MACOSX``), never data."""
+    return name.startswith(".") or name == "__MACOSX"
+
+
 def _image_files(folder: Path) -> list[Path]:
-    return sorted(p for p in folder.rglob("*") if p.suffix.lower() in IMAGE_SUFFIXES)
+    return sorted(
+        p
+        for p in folder.rglob("*")
+        if p.suffix.lower() in IMAGE_SUFFIXES
+        and not any(_hidden(part) for part in p.relative_to(folder).parts)
+    )
 
 
 def _fingerprint(folder: Path) -> str:
@@ -256,18 +270,30 @@ def _user_image(path: Path) -> Iterator[Image.Image]:
 
 def _read_rgb(path: Path, profile: ProfileConfig) -> np.ndarray:
     with _user_image(path) as image:
+        # Pillow's convert("RGB") clips 16-bit values at 255 and truncates float ones to 0
+        if image.mode not in EIGHT_BIT_MODES:
+            raise ConfigError(
+                f"{path} is a {image.mode} image; only 8-bit images are read (modes "
+                f"{', '.join(EIGHT_BIT_MODES)}): convert it to 8-bit RGB first."
+            )
         image = image.convert("RGB").resize((profile.image_width, profile.image_height))
         return np.asarray(image, dtype=np.uint8)
 
 
 def read_image_folder(folder: Path, profile: ProfileConfig) -> tuple[ImageSet, ImageSet]:
     """ID and OOD images from an ImageFolder-style folder (see the module docstring)."""
-    class_dirs = sorted(p for p in (folder / "ID").iterdir() if p.is_dir())
+    class_dirs = sorted(p for p in (folder / "ID").iterdir() if p.is_dir() and not _hidden(p.name))
     if not class_dirs:
         raise ConfigError(f"{folder / 'ID'} has no class folders (expected ID/<class>/*.png).")
     images, labels = [], []
     for label, class_dir in enumerate(class_dirs):
-        for path in _image_files(class_dir):
+        files = _image_files(class_dir)
+        if not files:  # a class of no images would still get a classifier output
+            raise ConfigError(
+                f"{class_dir} has no images ({', '.join(IMAGE_SUFFIXES)}); remove the folder "
+                f"or add at least {MIN_IMAGES_PER_CLASS}."
+            )
+        for path in files:
             images.append(_read_rgb(path, profile))
             labels.append(label)
     if not images:

@@ -10,7 +10,7 @@ from sklearn.metrics import adjusted_rand_score
 
 from parce_bench.cache import ArtifactCache
 from parce_bench.config import ConfigError
-from parce_bench.datasets import cluster_labelled, dataset_key, load_dataset
+from parce_bench.datasets import cluster_labelled, dataset_key, load_dataset, read_image_folder
 from parce_bench.sim.dataset import DatasetGenerator, GenerationConfig
 from parce_bench.sim.rendering import pixel_classes, pixel_world_points
 from parce_bench.sim.terrain import CLASS_INDEX, CLASS_NAMES
@@ -196,6 +196,27 @@ def test_evaluate_on_own_images_without_masks_leaves_out_only_the_regional_part(
     assert results["overall"]["correct_vs_ood"]["auroc"] is not None
     assert (tmp_path / "run" / "overall.md").is_file()
     assert not (tmp_path / "run" / "regional.md").exists()
+
+
+def test_an_image_folder_skips_clutter_and_refuses_empty_classes_and_deep_images(
+    tmp_path, quick_profile
+):
+    data_dir = _image_folder(tmp_path / "data")
+    rng = np.random.default_rng(1)
+    for clutter in ("ID/.ipynb_checkpoints", "ID/a/.ipynb_checkpoints", "OOD/__MACOSX"):
+        (data_dir / clutter).mkdir()
+        image = rng.integers(0, 255, (48, 64, 3), np.uint8)
+        Image.fromarray(image).save(data_dir / clutter / "copy-checkpoint.png")
+    id_all, ood = read_image_folder(data_dir, quick_profile)
+    assert id_all.class_names == ["a"] and len(id_all) == 3 and len(ood) == 1
+    (data_dir / "ID/b").mkdir()
+    with pytest.raises(ConfigError, match="ID/b has no images .*remove the folder or add at"):
+        read_image_folder(data_dir, quick_profile)
+    (data_dir / "ID/b").rmdir()
+    # 16 bits per channel: Pillow's RGB conversion would clip it at 255 without a word
+    Image.fromarray(np.full((48, 64), 40000, np.uint16)).save(data_dir / "ID/a/deep.png")
+    with pytest.raises(ConfigError, match="deep.png is a I;16 image; only 8-bit images"):
+        read_image_folder(data_dir, quick_profile)
 
 
 @pytest.mark.parametrize("damage", ["truncated", "not_an_image"])
