@@ -81,8 +81,7 @@ def dataset_key(
     # numpy's and torch's seed range; checked here, not deep inside numpy's generator
     if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or not 0 <= seed < 2**32:
         raise ConfigError(f"seed must be a whole number in [0, 2**32), got {seed!r}.")
-    if labels not in LABELLINGS:
-        raise ConfigError(f"data_labels must be one of {list(LABELLINGS)}, got '{labels}'.")
+    check_data_options(data_dir, labels)
     common = {"labels": labels, "splits": SPLIT_FRACTIONS, "seed": seed}
     if data_dir is not None:
         folder = _checked_folder(data_dir)
@@ -156,7 +155,7 @@ def dataset_from_config(cfg: Any, profile: ProfileConfig, cache: ArtifactCache |
         profile,
         int(cfg.seed),
         cache,
-        data_dir=cfg.get("data_dir"),
+        data_dir=None if cfg.get("data_dir") is None else str(cfg.get("data_dir")),
         labels=str(cfg.get("data_labels") or "simulator"),
     )
 
@@ -226,6 +225,25 @@ def cluster_labelled(images: ImageSet, n_clusters: int, seed: int) -> ImageSet:
 
 
 # --- your own images -----------------------------------------------------------------------
+def check_data_options(data_dir: Any, labels: Any) -> None:
+    """Refuse a ``data_dir`` that is not a path to an image folder, or unknown ``labels``."""
+    if labels not in LABELLINGS:
+        raise ConfigError(f"data_labels must be one of {list(LABELLINGS)}, got {labels!r}.")
+    if data_dir is None:
+        return
+    # a bare number is a folder name Hydra parsed as an int (data_dir=2026)
+    if (
+        isinstance(data_dir, bool)
+        or not isinstance(data_dir, str | Path | int)
+        or not str(data_dir)
+    ):
+        raise ConfigError(
+            f"data_dir must be the path of an image folder, got {data_dir!r} "
+            f"({type(data_dir).__name__})."
+        )
+    _checked_folder(data_dir)
+
+
 def _checked_folder(data_dir: str | Path) -> Path:
     folder = Path(data_dir).expanduser().resolve()
     if not (folder / "ID").is_dir():

@@ -169,6 +169,11 @@ def test_misspelled_keys_wrong_types_and_bad_thresholds_fail_before_any_work(tmp
         (["seed=5", "seed.x=1"], "Unknown key 'x' in 'seed'."),  # a number has no keys
         (["task=navigate", "planner.overall_threshold=1.5"], "lies outside [0, 1]"),
         (["task=navigate", "estimator=none", "navigation.overall_share=0.9"], "unfitted Constant"),
+        (["data_dir=true"], "data_dir must be the path of an image folder, got True (bool)."),
+        (["data_dir=[a,b]"], "data_dir must be the path of an image folder, got ['a', 'b']"),
+        ([f"data_dir={tmp_path}"], f"data_dir {tmp_path} needs an ID/<class>/ folder"),
+        (["data_labels=kmeans"], "data_labels must be one of ['simulator', 'clusters']"),
+        (["task=report", "sweep_dir=[a]"], "sweep_dir must be a folder path, got ['a']."),
     ]:
         error = check_sweep_values(args)
         assert error is not None and message in error, (args, error)

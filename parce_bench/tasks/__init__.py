@@ -131,6 +131,13 @@ def check_config(cfg: DictConfig) -> None:
     to_dataclass(cfg.get("profile"), ProfileConfig, "profile")
     for key, minimum in (("seed", 0), ("trials", 1), ("torch_threads", 1)):
         integer_setting(cfg, key, minimum)
+    if str(cfg.get("task")) not in ("list", "report"):
+        from parce_bench.datasets import check_data_options
+
+        check_data_options(cfg.get("data_dir"), cfg.get("data_labels") or "simulator")
+    sweep_dir = cfg.get("sweep_dir")
+    if isinstance(sweep_dir, bool) or not isinstance(sweep_dir, str | int | None):
+        raise ConfigError(f"sweep_dir must be a folder path, got {sweep_dir!r}.")
     nav = to_dataclass(cfg.get("navigation"), NavigationConfig, "navigation")
     plugins = {
         kind: plugin_from_config(registry, cfg.get(kind), kind)
