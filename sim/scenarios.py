@@ -73,7 +73,7 @@ class Scenario:
                 goal_radius=float(data.get("goal_radius", 1.0)),
                 time_limit=float(data.get("time_limit", 90.0)),
                 obstacles=obstacles,
-                terrain_seed=int(data.get("terrain_seed", 0)),
+                terrain_seed=_whole_number(data.get("terrain_seed", 0), "terrain_seed"),
             )
         except (KeyError, TypeError, ValueError) as error:
             raise ConfigError(f"Bad scenario '{name}': {error!r}. {SCHEMA_HINT}") from error
@@ -89,6 +89,10 @@ class Scenario:
             raise ConfigError(f"{where}: waypoints must be a non-empty list of [x, y].")
         if self.goal_radius <= 0 or self.time_limit <= 0:
             raise ConfigError(f"{where}: goal_radius and time_limit must be positive.")
+        if not 0 <= self.terrain_seed < 2**32:  # numpy's seed range
+            raise ConfigError(
+                f"{where}: terrain_seed must be in [0, 2**32), got {self.terrain_seed}."
+            )
         for obstacle in self.obstacles:
             if obstacle.kind not in OBJECT_KINDS:
                 raise ConfigError(
@@ -119,6 +123,13 @@ class Scenario:
         """Length (m) of the straight polyline start → waypoints."""
         route = np.array([self.start[:2], *self.waypoints], dtype=float)
         return float(np.sum(np.linalg.norm(np.diff(route, axis=0), axis=1)))
+
+
+def _whole_number(value: Any, key: str) -> int:
+    """``value`` as an int, refusing fractions (``int(1.7)`` would quietly drive seed 1)."""
+    if isinstance(value, bool) or not float(value).is_integer():
+        raise ValueError(f"{key} must be a whole number, got {value!r}")
+    return int(value)
 
 
 SCHEMA_HINT = (

@@ -305,6 +305,12 @@ def test_bad_input_gets_clear_errors():
                 "obstacles": [{"kind": "robot", "x": 1, "y": 1}],
             }
         )
+    route = {"name": "c", "start": [0, 0, 0], "waypoints": [[5, 0]]}
+    with pytest.raises(ConfigError, match=r"terrain_seed must be in \[0, 2\*\*32\), got -1"):
+        Scenario.from_dict({**route, "terrain_seed": -1})
+    with pytest.raises(ConfigError, match="terrain_seed must be a whole number, got 1.7"):
+        Scenario.from_dict({**route, "terrain_seed": 1.7})
+    assert Scenario.from_dict({**route, "terrain_seed": 3.0}).terrain_seed == 3
 
 
 def test_bad_actions_and_a_closed_env_get_clear_errors():
