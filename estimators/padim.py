@@ -23,6 +23,10 @@ from parce_bench.interfaces import PerceptionModels, RegionalMapper
 FIT_BATCH = 128
 
 
+#: Widest map blur (σ in pixels at 240×320): its kernel, 4σ each side, must fit in the image.
+MAX_BLUR_SIGMA = 50.0
+
+
 @dataclass
 class PadimParams:
     """Attributes:
@@ -40,6 +44,13 @@ class PadimParams:
     def __post_init__(self) -> None:
         if self.channels < 1 or self.regularization <= 0 or self.blur_sigma < 0:
             raise ValueError("padim needs channels ≥ 1, regularization > 0 and blur_sigma ≥ 0.")
+        if self.blur_sigma > MAX_BLUR_SIGMA:  # the kernel's half-width 4σ must fit the image
+            raise ValueError(
+                f"padim needs blur_sigma ≤ {MAX_BLUR_SIGMA} (pixels at 240×320; a wider blur "
+                f"reaches past the image), got {self.blur_sigma}."
+            )
+        if not 0 <= self.seed < 2**32:
+            raise ValueError(f"padim needs a seed in [0, 2**32), got {self.seed}.")
 
 
 class PadimMap(RegionalMapper):

@@ -40,10 +40,10 @@ class SegmenterParams:
     min_segment_pixels: int = 1000
 
     def __post_init__(self) -> None:
-        if self.scale <= 0 or self.sigma < 0 or self.min_segment_pixels < 1:
+        if self.scale <= 0 or not 0 <= self.sigma <= 50 or self.min_segment_pixels < 1:
             raise ValueError(
-                "Segmenter needs scale > 0, sigma ≥ 0 and min_segment_pixels ≥ 1, got "
-                f"{self.scale}, {self.sigma}, {self.min_segment_pixels}."
+                "Segmenter needs scale > 0, sigma in [0, 50] (pixels) and min_segment_pixels "
+                f"≥ 1, got {self.scale}, {self.sigma}, {self.min_segment_pixels}."
             )
 
 

@@ -25,7 +25,7 @@ from parce_bench.interfaces import NotFittedError, PerceptionModels
 from parce_bench.metrics import auroc
 from parce_bench.models import Classifier
 from parce_bench.perception import plugin_from_config
-from parce_bench.registry import estimators
+from parce_bench.registry import estimators, mappers
 from parce_bench.segmentation import colour_segments, scaled_pixels, segment_means
 from parce_bench.smoothing import smooth_map
 from parce_bench.training import predict_logits
@@ -212,6 +212,14 @@ def test_bad_parameters_fail_clearly():
             ParceOverall(z=bad_z)
         with pytest.raises(ValueError, match="parameter z must be a finite number"):
             ParceRegional(z=bad_z)
+    # widths that would reach past the image: refused when made, not a torch or scipy error
+    # at the first map, after the fit
+    with pytest.raises(ValueError, match=r"padim needs blur_sigma ≤ 50.0 .*got 60"):
+        mappers.create("padim", blur_sigma=60)
+    with pytest.raises(ValueError, match=r"padim needs a seed in \[0, 2\*\*32\), got -1"):
+        mappers.create("padim", seed=-1)
+    with pytest.raises(ValueError, match=r"sigma in \[0, 50\] \(pixels\)"):
+        ParceRegional(sigma=1e308)
 
 
 @pytest.mark.parametrize(
