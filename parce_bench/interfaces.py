@@ -175,7 +175,7 @@ class Plugin(ABC):  # noqa: B024 - abstract through its subclasses
     def save(self, path: str | Path) -> Path:
         """Save parameters and learned state (no pickle: loadable with ``weights_only``)."""
         self._check_fitted()
-        path = Path(path)
+        path = Path(path).expanduser()
         if path.is_dir():
             raise IsADirectoryError(
                 f"{path} is a folder; save the plugin to a file, e.g. {path / 'plugin.pt'}."
@@ -202,10 +202,11 @@ class Plugin(ABC):  # noqa: B024 - abstract through its subclasses
                 f"{cls.__name__}.load(path, models): pass the PerceptionModels it was fitted "
                 f"on (got {type(models).__name__})."
             )
-        if not Path(path).is_file():
+        path = Path(path).expanduser()
+        if not path.is_file():
             raise FileNotFoundError(f"No saved plugin at {path}.")
         try:
-            payload = torch.load(Path(path), map_location="cpu", weights_only=True)
+            payload = torch.load(path, map_location="cpu", weights_only=True)
         except Exception as error:  # torch's words advise the unsafe weights_only=False
             raise CorruptArtifactError(
                 f"Cannot read saved plugin {path}: not a file written by Plugin.save() "
@@ -225,9 +226,15 @@ class Plugin(ABC):  # noqa: B024 - abstract through its subclasses
                 "profile or training): load it with the models it was fitted on, or fit "
                 "again."
             )
-        plugin = cls(**payload["params"])
+        params, state = payload.get("params"), payload.get("state")
+        if not isinstance(params, dict) or not isinstance(state, dict):
+            raise CorruptArtifactError(
+                f"{path} lacks the parameters or the learned state Plugin.save() writes "
+                "(a partial or hand-made file?)."
+            )
+        plugin = cls(**params)
         plugin.models_ = models
-        plugin.set_state(_decode(payload["state"]))
+        plugin.set_state(_decode(state))
         return plugin
 
 

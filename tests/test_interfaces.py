@@ -203,12 +203,31 @@ def test_load_needs_the_models_and_a_plugin_file(tmp_path):
     with pytest.raises(IsADirectoryError, match="save the plugin to a file"):
         Fits().fit(models, split, split).save(tmp_path)
     assert Fits.load(path, models).score(split.images).shape == (4,)
+    payload = torch.load(path, weights_only=True)
+    torch.save({"class": payload["class"]}, tmp_path / "partial.pt")
+    with pytest.raises(CorruptArtifactError, match="lacks the parameters or the learned state"):
+        Fits.load(tmp_path / "partial.pt", models)
     # a fit belongs to its models: other weights (another seed or profile) are refused
     import dataclasses
 
     other = dataclasses.replace(models, classifier=torch.nn.Linear(3, 2))
     with pytest.raises(ValueError, match="fitted on other models"):
         Fits.load(path, other)
+
+
+def test_save_and_load_expand_the_home_folder(tmp_path, monkeypatch):
+    from parce_bench.interfaces import OverallEstimator
+
+    class Fits(OverallEstimator):
+        def _score(self, x):
+            return x.mean(dim=(1, 2, 3))
+
+    monkeypatch.setenv("HOME", str(tmp_path))
+    monkeypatch.chdir(tmp_path)
+    models, split = _tiny_models_and_split()
+    saved = Fits().fit(models, split, split).save("~/fits.pt")
+    assert saved == tmp_path / "fits.pt" and saved.is_file() and not (tmp_path / "~").exists()
+    assert Fits.load("~/fits.pt", models).score(split.images).shape == (4,)
 
 
 def test_parameter_types_beyond_the_scalars_are_left_to_the_plugin():
