@@ -222,7 +222,13 @@ class ArtifactCache:
         found = self.get(kind, config)
         if found is not None:
             return found
-        folder.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            folder.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as error:  # a read-only or virtual file system, no permission
+            raise ConfigError(
+                f"Cannot create the cache folder {folder.parent} ({error.strerror}); point "
+                "PARCE_BENCH_CACHE at a folder you can write to."
+            ) from error
         with open(folder.parent / f".{folder.name}.lock", "w") as lock:
             fcntl.flock(lock, fcntl.LOCK_EX)
             found = self.get(kind, config)  # another process may have built it meanwhile

@@ -127,3 +127,10 @@ def test_cache_root_that_is_a_file_is_a_clear_error(tmp_path, monkeypatch):
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert result.stderr.startswith(f"parce_bench: error: PARCE_BENCH_CACHE={file} cannot be")
     assert file.read_text() == "not a folder"
+
+
+def test_a_cache_folder_that_cannot_be_created_names_the_variable():
+    # /proc takes no new folders, not even from root
+    cache = ArtifactCache("/proc/parce_bench_cache")
+    with pytest.raises(ConfigError, match="Cannot create the cache folder .*PARCE_BENCH_CACHE"):
+        cache.get_or_build("dataset", {"a": 1}, lambda folder: None)
