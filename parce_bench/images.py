@@ -48,6 +48,11 @@ def check_images(images: np.ndarray, expected_hw: tuple[int, int] | None = None)
             f"models were trained on), got {images.shape[1]}×{images.shape[2]}."
         )
     if images.dtype == np.uint8:
+        if 0 < images.max() <= 1:  # no camera frame is this dark: a [0, 1] image cast to uint8
+            raise ImageInputError(
+                "uint8 images hold only the values 0 and 1: a [0, 1] float image cast to "
+                "uint8? Pass the floats as they are, or multiply by 255 before the cast."
+            )
         return images
     if not np.issubdtype(images.dtype, np.floating):
         raise ImageInputError(f"Expected dtype uint8 (0..255) or float (0..1), got {images.dtype}.")

@@ -30,11 +30,16 @@ def test_uint8_and_float_give_the_same_tensor():
         (np.full((1, 8, 8, 3), 255.0, np.float32), "divide 0..255 images by 255"),
         (np.full((1, 8, 8, 3), 1.0000001, np.float64), r"1\.0000001\]; clip them"),
         ([[1, 2, 3]], "numpy array"),
+        (np.ones((1, 8, 8, 3), np.uint8), "only the values 0 and 1: a .0, 1. float image cast"),
     ],
 )
 def test_bad_images_get_clear_errors(bad, message):
     with pytest.raises(ImageInputError, match=message):
         check_images(bad)
+
+
+def test_a_black_uint8_frame_is_still_an_image():
+    assert check_images(np.zeros((1, 8, 8, 3), np.uint8)).max() == 0
 
 
 def test_wrong_size_is_reported_with_both_sizes():
