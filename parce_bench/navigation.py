@@ -15,7 +15,7 @@ from __future__ import annotations
 import json
 import os
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -419,13 +419,17 @@ class TrialLog:
                     handle.write(b"\n")
             handle.write((json.dumps(asdict(trial)) + "\n").encode())
 
-    def latest(self, key: str, planner: str, wanted: list[tuple[str, int]]) -> list[TrialResult]:
-        """The logged trials of one setup (``key``, ``planner``) for the (scenario, seed) pairs
-        ``wanted``, in that order, one per pair: the last one logged, so a rerun without
-        ``resume`` replaces the earlier trial instead of counting twice."""
+    def latest(
+        self, key: str | Mapping[str, str], planner: str, wanted: list[tuple[str, int]]
+    ) -> list[TrialResult]:
+        """The logged trials of one setup (``key``, or a key per scenario name; ``planner``)
+        for the (scenario, seed) pairs ``wanted``, in that order, one per pair: the last one
+        logged, so a rerun without ``resume`` replaces the earlier trial instead of counting
+        twice."""
         chosen: dict[tuple[str, int], TrialResult] = {}
         for trial in self.read():
-            if trial.key == key and trial.planner == planner:
+            expected = key if isinstance(key, str) else key.get(trial.scenario)
+            if trial.key == expected and trial.planner == planner:
                 chosen[(trial.scenario, trial.seed)] = trial
         return [chosen[pair] for pair in wanted if pair in chosen]
 

@@ -207,6 +207,26 @@ def test_task_navigate_writes_results_tables_plots_and_resumes(tmp_path):
     section = json.loads((run / "results.json").read_text())["navigation"]["trajectory_both"]
     assert section["trials"] == 2  # seeds 1 and 2: this run's trials, not the whole log
 
+    # the same scenario name with other contents is another trial: driven again, not reused
+    edited = _navigate(run, *args, "scenario.time_limit=5", "navigation.gif=false")
+    assert edited.returncode == 0, edited.stderr[-2000:]
+    trials = [json.loads(line) for line in (run / "trials.jsonl").read_text().splitlines()]
+    assert [t["seed"] for t in trials] == [0, 1, 2, 0]
+    assert trials[-1]["navigation_time"] <= 5.0 < trials[0]["navigation_time"]
+    section = json.loads((run / "results.json").read_text())["navigation"]["trajectory_both"]
+    assert section["config"]["scenario"]["time_limit"] == 5
+
+
+def test_trials_are_keyed_by_the_trained_models_they_read(models, quick_dataset):
+    from parce_bench.registry import estimators
+    from parce_bench.tasks.navigate import models_fingerprint
+
+    softmax = estimators.create("softmax").fit(
+        models, quick_dataset["train"], quick_dataset["holdout"]
+    )
+    assert models_fingerprint({"estimator": softmax, "mapper": None}) == models.fingerprint()
+    assert models_fingerprint({"estimator": None, "mapper": None}) is None  # oracle, baseline
+
 
 def test_bad_navigation_option_is_a_clear_error(tmp_path):
     result = _navigate(tmp_path / "bad", "+navigation.speedup=2", "scenario=astro1")

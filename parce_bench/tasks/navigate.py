@@ -56,10 +56,20 @@ ENTRY_CONFIG_KEYS = (
     "seed",
     "data_dir",
     "data_labels",
+    "scenario",
 )
 
 #: Steps between automatic camera frames: never — the runner renders when it replans.
 NO_AUTOMATIC_FRAMES = 10**9
+
+
+def models_fingerprint(parts: dict[str, Any]) -> str | None:
+    """The fingerprint of the networks the fitted estimator or mapper reads (None: none)."""
+    for kind in ("estimator", "mapper"):
+        models = getattr(parts[kind], "models_", None)
+        if models is not None:
+            return models.fingerprint()
+    return None
 
 
 def make_planner(cfg: DictConfig) -> Any:
@@ -229,15 +239,24 @@ def run(cfg: DictConfig, ctx: Any) -> dict[str, Any]:
             "thresholds": used,
             "dynamics": dynamics_fit.as_dict() if dynamics_fit else None,
             "sim": sim_options,
+            # the trained networks the estimator and mapper read (another training, profile
+            # or data_dir drives other trials under the same plugin settings)
+            "models": models_fingerprint(parts),
         }
     )
+    # a trial is its setup and its scenario's contents, not only its name (an edited
+    # obstacle list or time limit is another trial)
+    keys = {
+        scenario.name: config_hash({"setup": setup_key, "scenario": dataclasses.asdict(scenario)})
+        for scenario in scenarios
+    }
 
     trial_log = TrialLog(ctx.output_dir)
     seeds = [int(cfg.seed) + nav.first_trial + trial for trial in range(trials)]
     wanted = [(scenario.name, seed) for scenario in scenarios for seed in seeds]
     done = set()
     if nav.resume:
-        done = {(t.scenario, t.seed) for t in trial_log.latest(setup_key, name, wanted)}
+        done = {(t.scenario, t.seed) for t in trial_log.latest(keys, name, wanted)}
     frames: list | None = [] if nav.gif else None
     progress = tqdm(total=len(scenarios) * trials, desc=f"navigate {name}", unit="trial")
     for index, scenario in enumerate(scenarios):
@@ -249,7 +268,8 @@ def run(cfg: DictConfig, ctx: Any) -> dict[str, Any]:
                 progress.update()
                 continue
             record = frames if (frames is not None and index == 0 and trial == 0) else None
-            result = run_trial(env, planner, scenario.name, seed, key=setup_key, record=record)
+            key = keys[scenario.name]
+            result = run_trial(env, planner, scenario.name, seed, key=key, record=record)
             trial_log.append(result)
             progress.update()
             progress.set_postfix(last=f"{scenario.name}:{result.outcome}")
@@ -268,7 +288,7 @@ def run(cfg: DictConfig, ctx: Any) -> dict[str, Any]:
         env.close()
     progress.close()
 
-    mine = trial_log.latest(setup_key, name, wanted)  # this run's trials, not the whole log
+    mine = trial_log.latest(keys, name, wanted)  # this run's trials, not the whole log
     entry = navigation_section(mine)[name]
     wall = sum(t.wall_seconds for t in mine)
     entry.update(
