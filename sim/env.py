@@ -42,6 +42,10 @@ ACTION_LOW = np.array([-0.4, -0.4], dtype=np.float32)
 ACTION_HIGH = np.array([0.8, 0.4], dtype=np.float32)
 
 
+#: The simulator's nested option groups and their dataclasses.
+NESTED_OPTIONS = {"terrain": TerrainConfig, "render": RenderConfig, "rover": RoverConfig}
+
+
 @dataclass(frozen=True)
 class SimConfig:
     """Everything about the simulation that is not the scenario.
@@ -75,8 +79,27 @@ class SimConfig:
         try:  # "96" for 96 would fail deep inside the camera model
             values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
             check_field_types(type(self), values, "")
+            for name, cls in NESTED_OPTIONS.items():
+                nested = values[name]
+                if not isinstance(nested, cls):
+                    raise TypeError(
+                        f"{name} must be a {cls.__name__} or a dict of its fields, got {nested!r}."
+                    )
+                fields = {f.name: getattr(nested, f.name) for f in dataclasses.fields(cls)}
+                check_field_types(cls, fields, f"{name}.")
         except (TypeError, ValueError) as error:
             raise ConfigError(str(error)) from None
+        if not self.gravity > 0:
+            raise ConfigError(
+                f"gravity is the magnitude of the pull (m/s², 9.81 on Earth), got {self.gravity}."
+            )
+        if self.start_jitter_m < 0 or self.start_jitter_deg < 0:
+            raise ConfigError("start_jitter_m and start_jitter_deg must be ≥ 0.")
+        if self.start_jitter_m >= self.terrain.size_m / 4:
+            raise ConfigError(
+                f"start_jitter_m={self.start_jitter_m} would start the rover far from its "
+                f"route in a {self.terrain.size_m} m world; keep it below a quarter of size_m."
+            )
         if self.camera_every < 1:
             raise ConfigError(
                 f"camera_every must be ≥ 1 (steps between frames), got {self.camera_every}."
@@ -281,7 +304,12 @@ def _checked(cls: type, values: dict[str, Any], where: str) -> Any:
     unknown = sorted(set(values) - known)
     if unknown:
         raise ConfigError(f"Unknown {where} option(s) {unknown}; allowed: {sorted(known)}.")
-    return cls(**values)
+    try:
+        if cls is not SimConfig:  # types first: a range check would compare "60" with 0
+            check_field_types(cls, values, f"{where.removeprefix('simulator ')}.")
+        return cls(**values)
+    except (TypeError, ValueError) as error:
+        raise ConfigError(str(error)) from None
 
 
 def sim_config(**overrides: Any) -> SimConfig:
@@ -289,8 +317,7 @@ def sim_config(**overrides: Any) -> SimConfig:
 
     ``terrain``, ``render`` and ``rover`` take their dataclass or a dict of its fields.
     """
-    nested = {"terrain": TerrainConfig, "render": RenderConfig, "rover": RoverConfig}
-    for key, cls in nested.items():
+    for key, cls in NESTED_OPTIONS.items():
         if isinstance(overrides.get(key), dict):
             overrides[key] = _checked(cls, overrides[key], f"simulator {key}")
     return _checked(SimConfig, overrides, "simulator")

@@ -39,6 +39,11 @@ class RenderConfig:
     diffuse: float = 0.5
     specular: float = 0.02
 
+    def __post_init__(self) -> None:
+        for name in ("ambient", "diffuse", "specular"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"render {name} must be ≥ 0, got {getattr(self, name)}.")
+
 
 @dataclass
 class Frame:

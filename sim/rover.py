@@ -44,6 +44,18 @@ class RoverConfig:
     max_correction: float = 1.0
     rollover_tilt_deg: float = 60.0
 
+    def __post_init__(self) -> None:
+        for name in ("wheel_torque", "track_slip_factor"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"rover {name} must be positive, got {getattr(self, name)}.")
+        for name in ("integral_gain", "max_correction"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"rover {name} must be ≥ 0, got {getattr(self, name)}.")
+        if not 0 < self.rollover_tilt_deg <= 180:
+            raise ValueError(
+                f"rover rollover_tilt_deg must be in (0, 180], got {self.rollover_tilt_deg}."
+            )
+
 
 class Rover:
     """A Husky in a PyBullet client (``visuals``: load its meshes for rendering).

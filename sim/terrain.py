@@ -82,6 +82,32 @@ class TerrainConfig:
     def __post_init__(self) -> None:
         if self.size_m <= 0:
             raise ValueError(f"terrain size_m must be positive, got {self.size_m}.")
+        for name in ("crater_radius_m", "hill_radius_m", "hill_height_m"):
+            pair = getattr(self, name)
+            if (
+                not isinstance(pair, tuple | list)
+                or len(pair) != 2
+                or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in pair)
+                or not 0 <= pair[0] <= pair[1]
+            ):
+                raise ValueError(
+                    f"terrain {name} must be a (min, max) pair, 0 ≤ min ≤ max, got {pair!r}."
+                )
+            object.__setattr__(self, name, tuple(pair))  # a YAML list; the config is hashed
+        widest = max(self.crater_radius_m[1], self.hill_radius_m[1])
+        if widest >= self.size_m / 2:
+            raise ValueError(
+                f"terrain size_m={self.size_m} leaves no room for a feature of radius {widest} m "
+                "(crater_radius_m, hill_radius_m): make the world larger or the features smaller."
+            )
+        for name in ("dark_crater_share", "gray_share", "bumpy_share"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"terrain {name} is a share in [0, 1], got {getattr(self, name)}.")
+        for name in ("craters", "hills", "crater_depth", "bump_height_m", "clear_radius_m"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"terrain {name} must be ≥ 0, got {getattr(self, name)}.")
+        if self.patch_m <= 0:
+            raise ValueError(f"terrain patch_m must be positive, got {self.patch_m}.")
         if self.resolution < 16 or self.texture_size < 64:
             raise ValueError(
                 f"terrain resolution ({self.resolution}) must be ≥ 16 and texture_size "

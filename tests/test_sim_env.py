@@ -313,6 +313,33 @@ def test_bad_input_gets_clear_errors():
     assert Scenario.from_dict({**route, "terrain_seed": 3.0}).terrain_seed == 3
 
 
+@pytest.mark.parametrize(
+    ("option", "message"),
+    [
+        ({"render": {"shadows": "no"}}, "render.shadows must be True or False, got 'no'"),
+        ({"rover": {"wheel_torque": "60"}}, "rover.wheel_torque must be a number, got '60'"),
+        ({"rover": {"rollover_tilt_deg": 0}}, r"rollover_tilt_deg must be in \(0, 180\]"),
+        ({"rover": {"wheel_torque": -60}}, "rover wheel_torque must be positive"),
+        ({"gravity": -9.81}, "gravity is the magnitude of the pull"),
+        ({"start_jitter_m": 1000}, "start_jitter_m=1000 would start the rover far"),
+        ({"terrain": {"size_m": 10.0}}, "size_m=10.0 leaves no room for a feature"),
+        ({"terrain": {"crater_radius_m": (8.0, 4.0)}}, r"\(min, max\) pair, 0 ≤ min ≤ max"),
+        ({"terrain": {"gray_share": 5.0}}, r"gray_share is a share in \[0, 1\]"),
+        ({"terrain": {"resolution": 16.5}}, "terrain.resolution must be a whole number"),
+        ({"terrain": None}, "terrain must be a TerrainConfig or a dict of its fields"),
+    ],
+)
+def test_nested_simulator_options_are_checked_by_type_and_range(option, message):
+    with pytest.raises(ConfigError, match=message):
+        sim.make_env("astro1", **SMALL, **option)
+
+
+def test_a_yaml_list_of_a_terrain_pair_is_taken_as_the_pair():
+    env = sim.make_env("astro1", **SMALL, terrain={"crater_radius_m": [3.0, 6.0]})
+    assert env.unwrapped.config.terrain.crater_radius_m == (3.0, 6.0)
+    env.close()
+
+
 def test_bad_actions_and_a_closed_env_get_clear_errors():
     env = sim.make_env("astro1", camera_every=1000, **SMALL)
     env.reset(seed=0)
