@@ -228,6 +228,36 @@ def test_trials_are_keyed_by_the_trained_models_they_read(models, quick_dataset)
     assert models_fingerprint({"estimator": None, "mapper": None}) is None  # oracle, baseline
 
 
+def test_ctrl_c_is_one_line_and_the_rerun_goes_on(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    run = tmp_path / "run"
+    args = ["task=navigate", "profile=quick", "torch_threads=1", "navigation.fit_steps=200"]
+    args += ["planner=baseline", "scenario=astro1", "trials=3", f"hydra.run.dir={run}"]
+    command = [sys.executable, "-m", "parce_bench", *args]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    log = run / "trials.jsonl"
+    deadline = time.monotonic() + 240
+    while not (log.is_file() and log.read_text().strip()) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    process.send_signal(signal.SIGINT)  # while the second trial drives
+    _, stderr = process.communicate(timeout=120)
+    assert process.returncode == 130, stderr[-2000:]
+    assert "parce_bench: interrupted. Rerun the same command" in stderr
+    assert "Traceback" not in stderr
+    results = json.loads((run / "results.json").read_text())
+    assert results["status"] == "failed" and results["error"] == "KeyboardInterrupt: interrupted"
+    kept = len(log.read_text().splitlines())
+    assert 1 <= kept < 3
+    again = run_cli(*args, timeout=300)
+    assert again.returncode == 0, again.stderr[-2000:]
+    assert len(log.read_text().splitlines()) == 3  # only the missing trials ran
+    assert json.loads((run / "results.json").read_text())["status"] == "complete"
+
+
 def test_bad_navigation_option_is_a_clear_error(tmp_path):
     result = _navigate(tmp_path / "bad", "+navigation.speedup=2", "scenario=astro1")
     assert result.returncode == 2

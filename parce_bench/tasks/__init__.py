@@ -210,9 +210,10 @@ def run_task(cfg: DictConfig) -> object:
             update_results(ctx.output_dir, {"status": "running", "error": None}, cfg)
         try:
             outcome = module.run(cfg, ctx)
-        except Exception as error:  # the folder must not claim a run that ended
+        except (Exception, KeyboardInterrupt) as error:  # the folder must not claim a run
             if name in RESULT_TASKS:
-                failed = {"status": "failed", "error": f"{type(error).__name__}: {error}"}
+                reason = "interrupted" if isinstance(error, KeyboardInterrupt) else str(error)
+                failed = {"status": "failed", "error": f"{type(error).__name__}: {reason}"}
                 update_results(ctx.output_dir, failed, cfg)
             raise
         if name in RESULT_TASKS:
@@ -221,3 +222,11 @@ def run_task(cfg: DictConfig) -> object:
     except USER_ERRORS as error:
         print(f"parce_bench: error: {error}", file=sys.stderr)
         raise SystemExit(2) from error
+    except KeyboardInterrupt:
+        # Ctrl-C is a user's choice, not a crash: no traceback from inside PyBullet or torch
+        print(
+            "parce_bench: interrupted. Rerun the same command to go on: cached artifacts and "
+            "finished navigation trials are kept.",
+            file=sys.stderr,
+        )
+        raise SystemExit(130) from None
