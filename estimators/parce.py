@@ -151,9 +151,10 @@ class ParceOverall(OverallEstimator):
                 for z in Z_GRID
             ]
             self.z_ = float(Z_GRID[int(np.argmin(np.abs(np.array(means) - accuracy)))])
-            self._warn_if_calibration_failed(accuracy, stacklevel=4)
+            self.holdout_accuracy_ = accuracy  # what z was matched to, recorded with it
+            self._warn_if_calibration_failed(stacklevel=4)
 
-    def _warn_if_calibration_failed(self, accuracy: float | None, stacklevel: int) -> None:
+    def _warn_if_calibration_failed(self, stacklevel: int) -> None:
         """Warn when the calibrated z ended on the grid's edge (at fit time and on load).
 
         There the rule could not match the accuracy: at 5 the reconstruction factor is ~1
@@ -162,6 +163,7 @@ class ParceOverall(OverallEstimator):
         """
         if not (self.params.calibrate_z and self.z_ in (Z_GRID[0], Z_GRID[-1])):
             return
+        accuracy = getattr(self, "holdout_accuracy_", None)  # absent from older saved fits
         measured = "" if accuracy is None else f" ({accuracy:.3f})"
         why = (
             "the classifier is under-confident (typically under-trained)"
@@ -178,7 +180,7 @@ class ParceOverall(OverallEstimator):
 
     def set_state(self, state: dict) -> None:
         super().set_state(state)
-        self._warn_if_calibration_failed(None, stacklevel=4)
+        self._warn_if_calibration_failed(stacklevel=4)
 
     def _score(self, x: torch.Tensor) -> torch.Tensor:
         losses, probs = self._losses_and_probs(x)

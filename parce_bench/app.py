@@ -16,6 +16,7 @@ import logging
 import sys
 import warnings
 from pathlib import Path
+from typing import TextIO
 
 import hydra
 from hydra.core.config_store import ConfigStore
@@ -104,7 +105,10 @@ def register_configs() -> None:
                 cls = registry.get(name)
             except (ImportError, TypeError) as error:
                 if (group, name) not in BROKEN_PLUGINS:
-                    print(f"parce_bench: warning: {error} Left out.", file=sys.stderr)
+                    print(
+                        f"parce_bench: warning: {str(error).rstrip('.')}. Left out.",
+                        file=sys.stderr,
+                    )
                 BROKEN_PLUGINS[(group, name)] = str(error)
                 continue
             store.store(group=group, name=name, node=plugin_config_class(name, cls))
@@ -308,9 +312,27 @@ def cli_warning(message: Warning | str, *_: object, **__: object) -> str:
     return f"parce_bench: warning: {message}\n"
 
 
+class OncePerRun:
+    """``warnings.showwarning`` for the command line: each message once per process, in
+    :func:`cli_warning`'s one-line form (a cached fit loaded by several pipeline stages would
+    otherwise repeat its warning at each)."""
+
+    def __init__(self) -> None:
+        self.shown: set[str] = set()
+
+    def __call__(
+        self, message: Warning | str, *_: object, file: TextIO | None = None, **__: object
+    ) -> None:
+        text = cli_warning(message)
+        if text not in self.shown:
+            self.shown.add(text)
+            (file or sys.stderr).write(text)
+
+
 def main() -> None:
     """Console entry point (``python -m parce_bench`` / ``parce-bench``)."""
     warnings.formatwarning = cli_warning
+    warnings.showwarning = OncePerRun()
     arguments = sys.argv[1:]
     register_configs()
     error = check_overrides(arguments)

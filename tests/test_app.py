@@ -446,3 +446,12 @@ def test_the_command_line_shows_a_warning_as_one_line():
 
     text = cli_warning(UserWarning("Rebuilding corrupt dataset"), UserWarning, "c.py", 9, "x()")
     assert text == "parce_bench: warning: Rebuilding corrupt dataset\n"  # no source line
+
+
+def test_the_command_line_shows_each_warning_once(capsys):
+    show = app.OncePerRun()
+    for message in ("z hit the end", "z hit the end", "another"):
+        show(UserWarning(message), UserWarning, "c.py", 9)
+    assert capsys.readouterr().err == (
+        "parce_bench: warning: z hit the end\nparce_bench: warning: another\n"
+    )

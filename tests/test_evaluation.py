@@ -63,7 +63,10 @@ def test_evaluate_writes_the_design_schema(tmp_path, quick_dataset, quick_profil
     _check_pair(regional["familiar_vs_unfamiliar"], [int((~ood.masks).sum()), int(ood.masks.sum())])
     assert results["config"]["estimator"]["name"] == "parce"
     # what calibration chose is recorded beside the scores
-    assert overall["learned"] == {"z": perception.estimator.z_}
+    assert overall["learned"] == {
+        "z": perception.estimator.z_,
+        "holdout_accuracy": perception.estimator.holdout_accuracy_,
+    }
     assert regional["learned"] == perception.mapper.learned_scalars()
     for stem in ("overall", "regional"):
         for ext in ("md", "csv", "tex"):
