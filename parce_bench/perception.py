@@ -28,7 +28,7 @@ if TYPE_CHECKING:
     from parce_bench.tasks import RunContext
 
 #: Bump when fitting changes in a way that old cached fits must not be reused.
-FIT_VERSION = 1
+FIT_VERSION = 2  # 2: PaRCE overall records its holdout accuracy
 
 
 @dataclass
