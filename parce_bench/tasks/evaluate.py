@@ -26,7 +26,6 @@ from parce_bench.evaluation import (
 )
 from parce_bench.evaluation_plots import plot_distributions, plot_examples
 from parce_bench.perception import Perception, load_splits_for, prepare_perception
-from parce_bench.reports import Table
 from parce_bench.results import update_results
 from parce_bench.tasks import RunContext
 
@@ -45,17 +44,7 @@ def evaluate(cfg: DictConfig, ctx: RunContext, perception: Perception) -> dict[s
     overall, overall_groups = evaluate_overall(
         perception.estimator, perception.models.classifier, test, ood, config
     )
-    overall["estimator"] = cfg.estimator.name
-    update_results(out, {"overall": overall}, cfg)
-    _write_table(
-        out,
-        "overall",
-        metrics_table(
-            f"Overall competency: {cfg.estimator.name}",
-            {cfg.estimator.name: overall},
-            OVERALL_PAIRS,
-        ),
-    )
+    _record(cfg, out, "overall", overall, OVERALL_PAIRS)
     plot_distributions(
         overall_groups, f"Overall competency ({cfg.estimator.name})", out / "overall_scores.png"
     )
@@ -63,15 +52,7 @@ def evaluate(cfg: DictConfig, ctx: RunContext, perception: Perception) -> dict[s
         return {"overall": overall}
 
     regional, regional_groups, ood_maps = evaluate_regional(perception.mapper, test, ood, config)
-    regional["mapper"] = cfg.mapper.name
-    update_results(out, {"regional": regional}, cfg)
-    _write_table(
-        out,
-        "regional",
-        metrics_table(
-            f"Regional competency: {cfg.mapper.name}", {cfg.mapper.name: regional}, REGIONAL_PAIRS
-        ),
-    )
+    _record(cfg, out, "regional", regional, REGIONAL_PAIRS)
     # pixel groups are large; a fixed-seed sample draws the same histogram shape
     rng = np.random.default_rng(0)
     sampled = {
@@ -92,7 +73,15 @@ def evaluate(cfg: DictConfig, ctx: RunContext, perception: Perception) -> dict[s
     return {"overall": overall, "regional": regional}
 
 
-def _write_table(out: Path, stem: str, table: Table) -> None:
+def _record(
+    cfg: DictConfig, out: Path, stem: str, section: dict[str, Any], pairs: dict[str, Any]
+) -> None:
+    """Write one section (``overall`` or ``regional``) to results.json and as its table."""
+    kind = "estimator" if stem == "overall" else "mapper"
+    name = str(cfg[kind].name)
+    section[kind] = name
+    update_results(out, {stem: section}, cfg)
+    table = metrics_table(f"{stem.capitalize()} competency: {name}", {name: section}, pairs)
     table.write(out, stem)
     print(table.to_markdown())
 
