@@ -92,6 +92,13 @@ def package_versions() -> dict[str, str]:
 
 
 # --- atomic single-file writes ------------------------------------------------------------
+def _umask() -> int:
+    """The process's umask (read by setting it, so set it straight back)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 @contextmanager
 def _atomic_path(path: Path) -> Iterator[Path]:
     path = Path(path)
@@ -100,6 +107,7 @@ def _atomic_path(path: Path) -> Iterator[Path]:
     os.close(fd)
     try:
         yield Path(tmp)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp's 0600 would hide results from a team
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
@@ -234,7 +242,12 @@ class ArtifactCache:
             found = self.get(kind, config)  # another process may have built it meanwhile
             if found is not None:
                 return found
+            # with the lock held, a build folder left here is a killed build's (SIGKILL, OOM)
+            for stale in folder.parent.glob(f".{folder.name}.*"):
+                if stale.is_dir():
+                    shutil.rmtree(stale, ignore_errors=True)
             tmp = Path(tempfile.mkdtemp(dir=folder.parent, prefix=f".{folder.name}."))
+            os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp's 0700 would keep a shared cache private
             try:
                 start = time.perf_counter()
                 build(tmp)

@@ -8,6 +8,7 @@ import torch
 from parce_bench.cache import (
     ArtifactCache,
     CorruptArtifactError,
+    atomic_write_json,
     config_hash,
     load_arrays,
     load_state_dict,
@@ -134,3 +135,26 @@ def test_a_cache_folder_that_cannot_be_created_names_the_variable():
     cache = ArtifactCache("/proc/parce_bench_cache")
     with pytest.raises(ConfigError, match="Cannot create the cache folder .*PARCE_BENCH_CACHE"):
         cache.get_or_build("dataset", {"a": 1}, lambda folder: None)
+
+
+def test_a_killed_build_leaves_nothing_behind_for_the_next_one(tmp_path):
+    cache = ArtifactCache(tmp_path)
+    folder = cache.path("dataset", {"a": 1})
+    leftover = folder.parent / f".{folder.name}.killed"  # what SIGKILL leaves of a build
+    leftover.mkdir(parents=True)
+    (leftover / "classifier.pt").write_bytes(b"half")
+    built = cache.get_or_build("dataset", {"a": 1}, lambda f: (f / "x.txt").write_text("x"))
+    assert (built / "x.txt").read_text() == "x" and not leftover.exists()
+
+
+def test_artifacts_and_results_follow_the_umask_for_a_shared_cache(tmp_path):
+    old = os.umask(0o022)
+    try:
+        cache = ArtifactCache(tmp_path)
+        built = cache.get_or_build("dataset", {"a": 1}, lambda f: (f / "x.txt").write_text("x"))
+        written = atomic_write_json(tmp_path / "results.json", {"status": "complete"})
+    finally:
+        os.umask(old)
+    assert built.stat().st_mode & 0o777 == 0o755
+    assert (built / "manifest.json").stat().st_mode & 0o777 == 0o644
+    assert written.stat().st_mode & 0o777 == 0o644
