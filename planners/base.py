@@ -57,6 +57,11 @@ DEFAULT_ROVER_LENGTH = 0.99
 DEFAULT_ROVER_WIDTH = 0.67
 
 
+#: Most path steps (n_paths × horizon) a replan rolls out: 130× the paper's 128 × 60, and
+#: a few hundred MB of states, footprints and projections.
+MAX_PATH_STEPS = 1_000_000
+
+
 @dataclass
 class SamplingPlannerParams:
     """Parameters shared by all sampling planners (defaults: the paper's Table of parameters,
@@ -192,7 +197,11 @@ class SamplingPlannerParams:
         rules = {  # field: (holds, the rule as the message states it)
             "alpha": (0 < self.alpha <= 1, "in (0, 1]"),
             "beta": (0 < self.beta <= 1, "in (0, 1]"),
-            "n_paths": (self.n_paths >= 1, "≥ 1"),
+            "n_paths": (
+                self.n_paths >= 1 and self.n_paths * self.horizon <= MAX_PATH_STEPS,
+                f"≥ 1, and n_paths × horizon (here {self.horizon}) ≤ {MAX_PATH_STEPS:,}: "
+                "every replan holds each path's states and footprint in memory",
+            ),
             "horizon": (self.horizon >= 1, "≥ 1"),
             "v_max": (self.v_max >= self.v_min, "≥ v_min"),
             "omega_max": (self.omega_max >= 0, "≥ 0"),

@@ -387,6 +387,9 @@ def test_trajectory_planner_projects_through_the_tilted_camera(levelled):
 def test_planner_parameters_are_checked_and_setup_is_required():
     with pytest.raises(ValueError, match="n_paths"):
         planners.create("baseline", n_paths=0)
+    # 10⁸ paths would be a numpy MemoryError (89 GiB) at the first replan
+    with pytest.raises(ValueError, match=r"n_paths × horizon \(here 60\) ≤ 1,000,000"):
+        planners.create("baseline", n_paths=10**8)
     with pytest.raises(ValueError, match="lookahead"):
         planners.create("trajectory_both", lookahead=-1.0)
     with pytest.raises(ValueError, match=r"alpha=2.0 \(must be in \(0, 1\]\)"):
