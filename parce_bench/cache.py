@@ -162,6 +162,17 @@ def load_state_dict(path: str | Path) -> dict[str, Any]:
 
 
 # --- the cache ----------------------------------------------------------------------------
+def as_cache(cache: ArtifactCache | str | Path | None) -> ArtifactCache:
+    """``cache`` itself, a cache at that folder, or (None) the default cache."""
+    if cache is None:
+        return ArtifactCache()
+    if isinstance(cache, str | Path):
+        return ArtifactCache(cache)
+    if not isinstance(cache, ArtifactCache):
+        raise TypeError(f"Expected an ArtifactCache or a folder, got {type(cache).__name__}.")
+    return cache
+
+
 class ArtifactCache:
     """Build-once, verify-on-use storage for artifacts keyed by their config.
 

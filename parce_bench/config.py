@@ -206,6 +206,18 @@ def to_dataclass(node: DictConfig | dict[str, Any] | None, cls: type[T], where: 
         raise ConfigError(f"Bad value in '{where}': {error}") from error
 
 
+def as_profile(profile: ProfileConfig | str) -> ProfileConfig:
+    """``profile`` itself, or the shipped preset of that name (``"quick"``)."""
+    if isinstance(profile, str):
+        return load_profile(profile)
+    if not isinstance(profile, ProfileConfig):
+        raise TypeError(
+            f"Expected a ProfileConfig or a profile name such as 'quick', got "
+            f"{type(profile).__name__}."
+        )
+    return profile
+
+
 def load_profile(name: str) -> ProfileConfig:
     """A shipped profile preset (``conf/profile/<name>.yaml``) as a :class:`ProfileConfig`."""
     import yaml

@@ -35,8 +35,8 @@ import cv2
 import numpy as np
 from PIL import Image
 
-from parce_bench.cache import ArtifactCache
-from parce_bench.config import ConfigError, ProfileConfig
+from parce_bench.cache import ArtifactCache, as_cache
+from parce_bench.config import ConfigError, ProfileConfig, as_profile
 from parce_bench.data import OOD_LABEL, ImageSet, load_splits, save_splits
 
 SPLIT_FRACTIONS = {"train": 0.72, "holdout": 0.18, "test": 0.10}
@@ -104,9 +104,9 @@ def dataset_key(
 
 
 def load_dataset(
-    profile: ProfileConfig,
+    profile: ProfileConfig | str,
     seed: int,
-    cache: ArtifactCache | None = None,
+    cache: ArtifactCache | str | Path | None = None,
     data_dir: str | Path | None = None,
     labels: str = "simulator",
     progress: bool = True,
@@ -114,15 +114,16 @@ def load_dataset(
     """The dataset's four splits, built through the cache on first use.
 
     Args:
-        profile: image size and image counts.
+        profile: image size and image counts (or a profile's name, e.g. ``"quick"``).
         seed: generation (and split) seed.
-        cache: the artifact cache (default: ``ArtifactCache()`` at ``$PARCE_BENCH_CACHE``).
+        cache: the artifact cache or its folder (default: ``ArtifactCache()`` at
+            ``$PARCE_BENCH_CACHE``).
         data_dir: a folder of your own images (ImageFolder layout, see the module docstring)
             instead of the simulator's.
         labels: ``"simulator"`` (exact ground-truth classes) or ``"clusters"`` (k-means).
         progress: show progress bars while building.
     """
-    cache = cache or ArtifactCache()
+    profile, cache = as_profile(profile), as_cache(cache)
     key = dataset_key(profile, seed, data_dir, labels)
 
     def build(folder: Path) -> None:

@@ -12,7 +12,7 @@ import hashlib
 import json
 import logging
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -23,8 +23,8 @@ import torch.nn.functional as F
 from torch import nn
 from tqdm.auto import tqdm
 
-from parce_bench.cache import ArtifactCache, atomic_write_json, load_state_dict
-from parce_bench.config import ProfileConfig
+from parce_bench.cache import ArtifactCache, as_cache, atomic_write_json, load_state_dict
+from parce_bench.config import ProfileConfig, as_profile
 from parce_bench.data import ImageSet
 from parce_bench.images import to_tensor
 from parce_bench.interfaces import PerceptionModels
@@ -356,24 +356,30 @@ def models_config(profile: ProfileConfig, seed: int, splits: dict[str, ImageSet]
 
 
 def load_models(
-    profile: ProfileConfig,
+    profile: ProfileConfig | str,
     seed: int,
     splits: dict[str, ImageSet],
-    cache: ArtifactCache | None = None,
+    cache: ArtifactCache | str | Path | None = None,
 ) -> PerceptionModels:
     """Classifier, autoencoder and inpainter for ``splits``: trained once, then cached.
 
     Args:
-        profile: training sizes (epochs, batch size, patience).
+        profile: training sizes (epochs, batch size, patience), or a profile's name.
         seed: seeds the weights and batch order.
         splits: at least ``"train"`` and ``"holdout"`` (ID images).
-        cache: where artifacts live (default: :class:`ArtifactCache` at its default root).
+        cache: where artifacts live, or its folder (default: :class:`ArtifactCache` at its
+            default root).
     """
+    if not isinstance(splits, Mapping):
+        raise TypeError(
+            "load_models needs splits as a dict of ImageSets by name ({'train': ..., "
+            f"'holdout': ...}}, what load_dataset returns), got {type(splits).__name__}."
+        )
     missing = {"train", "holdout"} - set(splits)
     if missing:
         raise KeyError(f"load_models needs splits {sorted(missing)}; got {sorted(splits)}.")
     train, holdout = splits["train"], splits["holdout"]
-    cache = cache or ArtifactCache()
+    profile, cache = as_profile(profile), as_cache(cache)
     config = models_config(profile, seed, splits)
 
     def build(folder: Path) -> None:

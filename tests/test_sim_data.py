@@ -247,3 +247,18 @@ def test_a_bad_seed_is_refused_before_building(tmp_path, quick_profile, seed):
     with pytest.raises(ConfigError, match=r"seed must be a whole number in \[0, 2\*\*32\)"):
         load_dataset(quick_profile, seed, cache, progress=False)
     assert not any(tmp_path.iterdir())
+
+
+def test_the_loaders_take_a_profile_name_and_a_cache_folder(quick_dataset, models):
+    import os
+
+    from parce_bench.training import load_models
+
+    folder = os.environ["PARCE_BENCH_CACHE"]  # the session's cache: both are built already
+    splits = load_dataset("quick", 0, folder, progress=False)
+    np.testing.assert_array_equal(splits["train"].images, quick_dataset["train"].images)
+    assert load_models("quick", 0, splits, folder).fingerprint() == models.fingerprint()
+    with pytest.raises(TypeError, match="a ProfileConfig or a profile name such as 'quick'"):
+        load_dataset(3, 0)
+    with pytest.raises(TypeError, match="splits as a dict of ImageSets by name"):
+        load_models("quick", 0, [splits["train"], splits["holdout"]])
