@@ -74,6 +74,8 @@ class PytorchOODEstimator(OverallEstimator):
     #: representation with a float64 copy of the classifier and score one row at a time, so
     #: an image's score does not depend on the batch it comes in.
     precise: ClassVar[bool] = False
+    #: Whether the detector keeps statistics per class (then every class must be in its split).
+    per_class: ClassVar[bool] = False
 
     @abstractmethod
     def make_detector(self, models: PerceptionModels) -> Detector:
@@ -94,6 +96,14 @@ class PytorchOODEstimator(OverallEstimator):
     def _fit(self, models: PerceptionModels, train: ImageSet, holdout: ImageSet) -> None:
         self.fit_inputs_, self.fit_labels_ = None, None
         split = train if self.fit_split == "train" else holdout
+        if self.per_class:  # pytorch-ood would fail with an empty AssertionError
+            names = models.class_names or split.class_names
+            missing = sorted(set(range(len(names))) - set(split.labels.tolist()))
+            _require(
+                not missing,
+                f"{type(self).__name__} keeps statistics per class, but the {self.fit_split} "
+                f"split has no images of {[names[c] for c in missing]}.",
+            )
         if self.inputs != "images":
             with torch.no_grad():
                 self.fit_inputs_ = torch.cat(
@@ -179,6 +189,8 @@ class EnergyEstimator(PytorchOODEstimator):
 class KLMatchingEstimator(PytorchOODEstimator):
     """Negative KL divergence to the closest typical (holdout) posterior."""
 
+    per_class: ClassVar[bool] = True
+
     fit_split: ClassVar[str] = "holdout"
 
     def make_detector(self, models: PerceptionModels) -> Detector:
@@ -207,6 +219,8 @@ class OpenMaxParams:
 class OpenMaxEstimator(PytorchOODEstimator):
     """Negative OpenMax probability of the unknown class."""
 
+    per_class: ClassVar[bool] = True
+
     Params = OpenMaxParams
     precise: ClassVar[bool] = True
 
@@ -218,6 +232,8 @@ class OpenMaxEstimator(PytorchOODEstimator):
 # --- feature-based ---------------------------------------------------------------------
 class MahalanobisEstimator(PytorchOODEstimator):
     """Negative Mahalanobis distance to the closest class mean of penultimate features."""
+
+    per_class: ClassVar[bool] = True
 
     inputs: ClassVar[str] = "features"
     precise: ClassVar[bool] = True

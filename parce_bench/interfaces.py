@@ -280,6 +280,8 @@ def check_fit_inputs(
                 f"{owner}.fit: {split} must be an ImageSet (images, labels, class_names), "
                 f"got {type(data).__name__}."
             )
+        if len(data) == 0:
+            raise ValueError(f"{owner}.fit: the {split} split holds no images.")
         size = tuple(data.images.shape[1:3])
         if models.image_size is not None and size != tuple(models.image_size):
             raise ImageInputError(
@@ -317,6 +319,8 @@ class _ImagePlugin(Plugin):
         """Fit on the training and held-out ID splits; returns ``self``."""
         check_fit_inputs(type(self).__name__, models, train, holdout)
         self.models_ = models
+        # models built without image_size still have one: the images they are fitted on
+        self._fit_size = tuple(train.images.shape[1:3])
         self._fit(models, train, holdout)
         self.fitted_ = True
         return self
@@ -328,7 +332,7 @@ class _ImagePlugin(Plugin):
         self._check_fitted()
         models = getattr(self, "models_", None)
         expected = models.image_size if models is not None else None
-        return to_tensor(images, expected)
+        return to_tensor(images, expected or getattr(self, "_fit_size", None))
 
 
 class OverallEstimator(_ImagePlugin):

@@ -202,6 +202,14 @@ def test_parce_bad_input_and_unfitted_use(models, quick_dataset):
         )
 
 
+def test_a_per_class_detector_names_the_classes_its_split_lacks(models, quick_dataset):
+    train, holdout = quick_dataset["train"], quick_dataset["holdout"]
+    without = train.subset(np.flatnonzero(train.labels != 3))
+    with pytest.raises(ValueError, match=r"train split has no images of \['gray_bumpy'\]"):
+        estimators.create("mahalanobis").fit(models, without, holdout)
+    assert estimators.create("knn").fit(models, without, holdout).is_fitted  # needs no class
+
+
 def test_bad_parameters_fail_clearly():
     with pytest.raises(ValueError, match="smoothing must be one of"):
         ParceRegional(smoothing="median")

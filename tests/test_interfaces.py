@@ -84,6 +84,23 @@ def test_learned_scalars_keep_single_values_only():
     assert estimators.create("none").learned_scalars() == {}
 
 
+def test_fit_refuses_an_empty_split_and_scores_only_the_fitted_size():
+    from parce_bench.interfaces import OverallEstimator, PerceptionModels
+
+    class Mean(OverallEstimator):
+        def _score(self, x):
+            return x.mean(dim=(1, 2, 3))
+
+    models, split = _tiny_models_and_split()
+    with pytest.raises(ValueError, match="the holdout split holds no images"):
+        Mean().fit(models, split, split.subset(np.arange(0)))
+    # models built without image_size: the fitted images' size is the one to score
+    unsized = PerceptionModels(models.classifier, class_names=["a", "b"])
+    fitted = Mean().fit(unsized, split, split)
+    with pytest.raises(ImageInputError, match="height×width 8×8"):
+        fitted.score(np.zeros((1, 16, 16, 3), np.uint8))
+
+
 def _tiny_models_and_split(size=(8, 8), labels=(0, 1, 0, 1)):
     import torch
 
