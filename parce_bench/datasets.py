@@ -268,6 +268,11 @@ def _image_files(folder: Path) -> list[Path]:
     )
 
 
+def data_dir_fingerprint(data_dir: str | Path) -> str:
+    """:func:`_fingerprint` of a ``data_dir`` (checked first)."""
+    return _fingerprint(_checked_folder(data_dir))
+
+
 def _fingerprint(folder: Path) -> str:
     """A hash of every image's relative path, size and modification time."""
     digest = hashlib.sha256()

@@ -179,16 +179,15 @@ def test_evaluate_on_own_images_without_masks_leaves_out_only_the_regional_part(
             noise = rng.integers(-30, 30, (48, 64, 3))
             image = np.clip(shade + noise, 0, 255).astype(np.uint8)
             Image.fromarray(image).save(data_dir / sub / f"{i}.png")
-    result = run_cli(
+    command = [
         "task=evaluate",
         "profile=quick",
         "estimator=softmax",
         "mapper=parce",
         f"data_dir={data_dir}",
         f"hydra.run.dir={tmp_path / 'run'}",
-        cwd=tmp_path,
-        timeout=600,
-    )
+    ]
+    result = run_cli(*command, cwd=tmp_path, timeout=600)
     assert result.returncode == 0, result.stderr[-2000:]
     assert f"data_dir={data_dir} has no OOD_masks/" in result.stderr
     results = json.loads((tmp_path / "run" / "results.json").read_text())
@@ -196,6 +195,16 @@ def test_evaluate_on_own_images_without_masks_leaves_out_only_the_regional_part(
     assert results["overall"]["correct_vs_ood"]["auroc"] is not None
     assert (tmp_path / "run" / "overall.md").is_file()
     assert not (tmp_path / "run" / "regional.md").exists()
+    assert results["data_dir_fingerprint"]
+    # the same command over the same images is skipped; over edited images it runs again
+    again = run_cli(*command, cwd=tmp_path, timeout=600)
+    assert again.returncode == 0 and "already holds a complete result" in again.stdout
+    Image.fromarray(np.full((48, 64, 3), 70, np.uint8)).save(data_dir / "ID/dark/new.png")
+    edited = run_cli(*command, cwd=tmp_path, timeout=600)
+    assert edited.returncode == 0, edited.stderr[-2000:]
+    assert "already holds a complete result" not in edited.stdout + edited.stderr
+    rerun = json.loads((tmp_path / "run" / "results.json").read_text())
+    assert rerun["data_dir_fingerprint"] != results["data_dir_fingerprint"]
 
 
 def test_an_image_folder_skips_clutter_and_refuses_empty_classes_and_deep_images(

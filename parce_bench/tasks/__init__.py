@@ -176,11 +176,24 @@ def make_context(cfg: DictConfig) -> RunContext:
 RESULT_TASKS = ("data", "train", "evaluate", "navigate", "pipeline")
 
 
+def data_dir_fingerprint(cfg: DictConfig) -> str | None:
+    """A hash of the ``data_dir`` images' names, sizes and times (None without a data_dir):
+    the same config over edited images is another run."""
+    if cfg.get("data_dir") is None:
+        return None
+    from parce_bench.datasets import data_dir_fingerprint as fingerprint
+
+    return fingerprint(str(cfg.data_dir))
+
+
 def finished_before(cfg: DictConfig, folder: Path) -> bool:
-    """Whether ``folder`` holds a complete result of exactly this config (a resumed sweep)."""
+    """Whether ``folder`` holds a complete result of exactly this config (a resumed sweep)
+    and, with a ``data_dir``, of the same images."""
     results = read_results(folder)
-    return results.get("status") == "complete" and results.get("config") == (
-        OmegaConf.to_container(cfg, resolve=True)
+    return (
+        results.get("status") == "complete"
+        and results.get("config") == OmegaConf.to_container(cfg, resolve=True)
+        and results.get("data_dir_fingerprint") == data_dir_fingerprint(cfg)
     )
 
 
@@ -207,7 +220,10 @@ def run_task(cfg: DictConfig) -> object:
                     ctx.output_dir,
                 )
             # a rerun into the same folder starts over unless the earlier run completed
-            update_results(ctx.output_dir, {"status": "running", "error": None}, cfg)
+            started: dict[str, object] = {"status": "running", "error": None}
+            if cfg.get("data_dir") is not None:
+                started["data_dir_fingerprint"] = data_dir_fingerprint(cfg)
+            update_results(ctx.output_dir, started, cfg)
         try:
             outcome = module.run(cfg, ctx)
         except (Exception, KeyboardInterrupt) as error:  # the folder must not claim a run
