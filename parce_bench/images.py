@@ -31,12 +31,30 @@ def check_images(images: np.ndarray, expected_hw: tuple[int, int] | None = None)
             "Expected a numpy array shaped (B, H, W, 3), got a torch.Tensor; "
             "pass tensor.permute(0, 2, 3, 1).cpu().numpy() instead."
         )
+    if isinstance(images, np.ma.MaskedArray):  # its mask would be ignored without a word
+        raise ImageInputError(
+            "Got a masked array; fill the masked pixels first (images.filled(0)) and pass the "
+            "plain array."
+        )
     if not isinstance(images, np.ndarray):
-        raise ImageInputError(f"Expected a numpy array shaped (B, H, W, 3), got {type(images)}.")
+        raise ImageInputError(
+            f"Expected a numpy array shaped (B, H, W, 3), got {type(images).__name__}; a list "
+            "of same-sized images becomes one with np.stack(images)."
+        )
     if images.ndim == 3 and images.shape[-1] == 3:
         raise ImageInputError(
             f"Expected a batch shaped (B, H, W, 3), got one image shaped {images.shape}; "
             "use images[None] to make a batch of one."
+        )
+    if images.ndim == 3:  # (B, H, W): grey images
+        raise ImageInputError(
+            f"Expected images shaped (B, H, W, 3), got {images.shape} (grey images?); "
+            "np.repeat(images[..., None], 3, axis=-1) makes them RGB."
+        )
+    if images.ndim == 4 and images.shape[1] == 3 and images.shape[-1] != 3:
+        raise ImageInputError(
+            f"Expected images shaped (B, H, W, 3), got {images.shape} (channels first?); "
+            "images.transpose(0, 2, 3, 1) puts the channels last."
         )
     if images.ndim != 4 or images.shape[-1] != 3:
         raise ImageInputError(f"Expected images shaped (B, H, W, 3), got {images.shape}.")

@@ -29,8 +29,11 @@ def test_uint8_and_float_give_the_same_tensor():
         (np.full((1, 8, 8, 3), 2.0, np.float32), r"\[0, 1\]"),
         (np.full((1, 8, 8, 3), 255.0, np.float32), "divide 0..255 images by 255"),
         (np.full((1, 8, 8, 3), 1.0000001, np.float64), r"1\.0000001\]; clip them"),
-        ([[1, 2, 3]], "numpy array"),
+        ([[1, 2, 3]], "numpy array .* got list; .*np.stack"),
         (np.ones((1, 8, 8, 3), np.uint8), "only the values 0 and 1: a .0, 1. float image cast"),
+        (np.zeros((2, 8, 8), np.uint8), r"grey images\?\); np.repeat"),
+        (np.zeros((2, 3, 8, 8), np.uint8), r"channels first\?\); images.transpose"),
+        (np.ma.masked_array(np.zeros((1, 8, 8, 3), np.uint8)), "masked array"),
     ],
 )
 def test_bad_images_get_clear_errors(bad, message):
