@@ -81,7 +81,7 @@ def collect_runs(sweep_dir: str | Path) -> list[dict[str, Any]]:
 def plugin_label(kind: str, node: dict[str, Any] | None) -> str:
     """``name`` plus the parameters that differ from the plugin's defaults, e.g. ``knn(k=10)``."""
     if not node:
-        return "none"
+        return "(not recorded)"  # a hand-made or partial result; "none" is a plugin
     name = str(node.get("name", "?"))
     try:
         defaults = dataclasses.asdict(REGISTRIES[kind].get(name).Params())

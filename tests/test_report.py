@@ -55,6 +55,7 @@ def test_rows_per_estimator_and_planner_with_best_in_bold(tmp_path):
 def test_labels_show_non_default_parameters():
     assert plugin_label("estimator", {"name": "none", "value": 1.0}) == "none"
     assert plugin_label("estimator", {"name": "none", "value": 0.5}) == "none(value=0.5)"
+    assert plugin_label("estimator", None) == "(not recorded)"  # not the plugin named none
 
 
 def test_folder_without_results_says_so(tmp_path):
