@@ -288,11 +288,17 @@ class ParceRegional(RegionalMapper):
                         segment_loss = segment_loss[torch.bincount(segments.ravel()) >= smallest]
                     losses.append(segment_loss.numpy())
                     labels.append(np.full(len(segment_loss), holdout.labels[start + i]))
-        self.mu_, self.sigma_ = class_statistics(
-            np.concatenate(losses),
-            np.concatenate(labels),
-            models.class_names or holdout.class_names,
-        )
+        names = models.class_names or holdout.class_names
+        kept = np.concatenate(labels)
+        empty = sorted(set(range(len(names))) - set(kept.tolist()))
+        if smallest is not None and empty:  # the filter, not the data, left them out
+            raise ValueError(
+                f"No holdout segment of {[names[c] for c in empty]} has "
+                f"fit_min_segment_pixels={self.params.fit_min_segment_pixels} pixels or more "
+                f"(at 240×320; {smallest} px in these {holdout.images.shape[1]}×"
+                f"{holdout.images.shape[2]} images): lower it, or leave it None."
+            )
+        self.mu_, self.sigma_ = class_statistics(np.concatenate(losses), kept, names)
 
     def _map(self, x: torch.Tensor) -> torch.Tensor:
         if self.params.class_weights == "image":

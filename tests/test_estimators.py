@@ -171,6 +171,9 @@ def test_fit_min_segment_pixels_keeps_small_segments_out_of_the_statistics(model
     assert not np.allclose(every.mu_, large.mu_)
     with pytest.raises(ValueError, match="fit_min_segment_pixels"):
         ParceRegional(fit_min_segment_pixels=0)
+    # a filter that leaves a class no segment is named as the cause, not the data
+    with pytest.raises(ValueError, match=r"No holdout segment of \[.*fit_min_segment_pixels=10"):
+        ParceRegional(fit_min_segment_pixels=10**9).fit(models, train, holdout)
 
 
 def test_colour_grouping_keeps_the_quality_of_one_pass_per_segment(models, quick_dataset):
