@@ -197,11 +197,7 @@ class SamplingPlannerParams:
         rules = {  # field: (holds, the rule as the message states it)
             "alpha": (0 < self.alpha <= 1, "in (0, 1]"),
             "beta": (0 < self.beta <= 1, "in (0, 1]"),
-            "n_paths": (
-                self.n_paths >= 1 and self.n_paths * self.horizon <= MAX_PATH_STEPS,
-                f"≥ 1, and n_paths × horizon (here {self.horizon}) ≤ {MAX_PATH_STEPS:,}: "
-                "every replan holds each path's states and footprint in memory",
-            ),
+            "n_paths": (self.n_paths >= 1, "≥ 1"),
             "horizon": (self.horizon >= 1, "≥ 1"),
             "v_max": (self.v_max >= self.v_min, "≥ v_min"),
             "omega_max": (self.omega_max >= 0, "≥ 0"),
@@ -240,6 +236,12 @@ class SamplingPlannerParams:
         ]
         if bad:
             raise ValueError(f"Bad planner parameter(s): {', '.join(bad)}.")
+        if self.n_paths * self.horizon > MAX_PATH_STEPS:
+            raise ValueError(
+                f"Bad planner parameters: n_paths × horizon = {self.n_paths} × {self.horizon} "
+                f"exceeds {MAX_PATH_STEPS:,}; every replan holds each path's states and "
+                "footprint in memory."
+            )
 
 
 class SamplingPlanner(Planner):

@@ -388,7 +388,7 @@ def test_planner_parameters_are_checked_and_setup_is_required():
     with pytest.raises(ValueError, match="n_paths"):
         planners.create("baseline", n_paths=0)
     # 10⁸ paths would be a numpy MemoryError (89 GiB) at the first replan
-    with pytest.raises(ValueError, match=r"n_paths × horizon \(here 60\) ≤ 1,000,000"):
+    with pytest.raises(ValueError, match=r"n_paths × horizon = 100000000 × 60 exceeds 1,000,000"):
         planners.create("baseline", n_paths=10**8)
     with pytest.raises(ValueError, match="lookahead"):
         planners.create("trajectory_both", lookahead=-1.0)
