@@ -42,6 +42,9 @@ ACTION_LOW = np.array([-0.4, -0.4], dtype=np.float32)
 ACTION_HIGH = np.array([0.8, 0.4], dtype=np.float32)
 
 
+#: A scenario's route and obstacles stay at least this far (m) inside the world's edge.
+ROUTE_MARGIN_M = 2.0
+
 #: The simulator's nested option groups and their dataclasses.
 NESTED_OPTIONS = {"terrain": TerrainConfig, "render": RenderConfig, "rover": RoverConfig}
 
@@ -144,6 +147,14 @@ class LunarNavEnv(gym.Env):
         if render_mode not in (None, "rgb_array"):
             raise ConfigError(f"render_mode must be None or 'rgb_array', got {render_mode!r}.")
         self.render_mode = render_mode
+        half = self.config.terrain.size_m / 2 - ROUTE_MARGIN_M
+        reach = np.abs(self.scenario.keep_clear_points()).max()
+        if reach > half:
+            raise ConfigError(
+                f"scenario '{self.scenario.name}' reaches {reach:.1f} m from the world's centre, "
+                f"but terrain size_m={self.config.terrain.size_m} keeps only ±{half:.1f} m "
+                f"drivable ({ROUTE_MARGIN_M:g} m from the edge): enlarge the terrain."
+            )
         self.terrain = scenario_terrain(self.config.terrain, self.scenario)
         self.world = World(self.terrain, self.config.render, self.config.gravity)
         self.world.client.setPhysicsEngineParameter(fixedTimeStep=1.0 / self.config.physics_hz)

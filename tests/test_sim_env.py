@@ -327,6 +327,10 @@ def test_bad_input_gets_clear_errors():
         ({"terrain": {"gray_share": 5.0}}, r"gray_share is a share in \[0, 1\]"),
         ({"terrain": {"resolution": 16.5}}, "terrain.resolution must be a whole number"),
         ({"terrain": None}, "terrain must be a TerrainConfig or a dict of its fields"),
+        (
+            {"terrain": {"size_m": 24.0, "crater_radius_m": (1, 2), "hill_radius_m": (1, 2)}},
+            r"scenario 'astro1' reaches 14.0 m .* keeps only ±10.0 m drivable",
+        ),
     ],
 )
 def test_nested_simulator_options_are_checked_by_type_and_range(option, message):
