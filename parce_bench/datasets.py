@@ -81,10 +81,9 @@ def dataset_key(
     # numpy's and torch's seed range; checked here, not deep inside numpy's generator
     if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or not 0 <= seed < 2**32:
         raise ConfigError(f"seed must be a whole number in [0, 2**32), got {seed!r}.")
-    check_data_options(data_dir, labels)
+    folder = check_data_options(data_dir, labels)
     common = {"labels": labels, "splits": SPLIT_FRACTIONS, "seed": seed}
-    if data_dir is not None:
-        folder = _checked_folder(data_dir)
+    if folder is not None:
         size = {"image_height": profile.image_height, "image_width": profile.image_width}
         return {
             "source": "folder",
@@ -226,12 +225,13 @@ def cluster_labelled(images: ImageSet, n_clusters: int, seed: int) -> ImageSet:
 
 
 # --- your own images -----------------------------------------------------------------------
-def check_data_options(data_dir: Any, labels: Any) -> None:
-    """Refuse a ``data_dir`` that is not a path to an image folder, or unknown ``labels``."""
+def check_data_options(data_dir: Any, labels: Any) -> Path | None:
+    """The ``data_dir`` folder (None without one); refuses one that is not a path to an image
+    folder, and unknown ``labels``."""
     if labels not in LABELLINGS:
         raise ConfigError(f"data_labels must be one of {list(LABELLINGS)}, got {labels!r}.")
     if data_dir is None:
-        return
+        return None
     # a bare number is a folder name Hydra parsed as an int (data_dir=2026)
     if (
         isinstance(data_dir, bool)
@@ -242,11 +242,11 @@ def check_data_options(data_dir: Any, labels: Any) -> None:
             f"data_dir must be the path of an image folder, got {data_dir!r} "
             f"({type(data_dir).__name__})."
         )
-    _checked_folder(data_dir)
+    return _checked_folder(data_dir)
 
 
-def _checked_folder(data_dir: str | Path) -> Path:
-    folder = Path(data_dir).expanduser().resolve()
+def _checked_folder(data_dir: str | Path | int) -> Path:
+    folder = Path(str(data_dir)).expanduser().resolve()
     if not (folder / "ID").is_dir():
         raise ConfigError(
             f"data_dir {folder} needs an ID/<class>/ folder of images (and OOD/ for OOD images)."

@@ -217,7 +217,7 @@ def test_task_navigate_writes_results_tables_plots_and_resumes(tmp_path):
     assert section["config"]["scenario"]["time_limit"] == 5
 
 
-def test_trials_are_keyed_by_the_trained_models_they_read(models, quick_dataset):
+def test_a_setup_fingerprints_the_networks_its_competency_reads(models, quick_dataset):
     from parce_bench.registry import estimators
     from parce_bench.tasks.navigate import models_fingerprint
 

@@ -271,3 +271,12 @@ def test_the_loaders_take_a_profile_name_and_a_cache_folder(quick_dataset, model
         load_dataset(3, 0)
     with pytest.raises(TypeError, match="splits as a dict of ImageSets by name"):
         load_models("quick", 0, [splits["train"], splits["holdout"]])
+
+
+def test_a_data_dir_hydra_read_as_a_number_is_the_folder_of_that_name(tmp_path, monkeypatch):
+    from parce_bench.datasets import check_data_options
+
+    (tmp_path / "2026" / "ID").mkdir(parents=True)
+    monkeypatch.chdir(tmp_path)
+    assert check_data_options(2026, "simulator") == tmp_path / "2026"
+    assert check_data_options(None, "clusters") is None

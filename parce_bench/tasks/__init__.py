@@ -186,14 +186,14 @@ def data_dir_fingerprint(cfg: DictConfig) -> str | None:
     return fingerprint(str(cfg.data_dir))
 
 
-def finished_before(cfg: DictConfig, folder: Path) -> bool:
+def finished_before(cfg: DictConfig, folder: Path, fingerprint: str | None) -> bool:
     """Whether ``folder`` holds a complete result of exactly this config (a resumed sweep)
-    and, with a ``data_dir``, of the same images."""
+    and of the same ``data_dir`` images (``fingerprint``: :func:`data_dir_fingerprint`)."""
     results = read_results(folder)
     return (
         results.get("status") == "complete"
         and results.get("config") == OmegaConf.to_container(cfg, resolve=True)
-        and results.get("data_dir_fingerprint") == data_dir_fingerprint(cfg)
+        and results.get("data_dir_fingerprint") == fingerprint
     )
 
 
@@ -207,7 +207,8 @@ def run_task(cfg: DictConfig) -> object:
             raise UnknownNameError(unknown_name_message("task", name, sorted(TASKS)))
         check_config(cfg)
         ctx = make_context(cfg)
-        if name in RESULT_TASKS and finished_before(cfg, ctx.output_dir):
+        fingerprint = data_dir_fingerprint(cfg) if name in RESULT_TASKS else None
+        if name in RESULT_TASKS and finished_before(cfg, ctx.output_dir, fingerprint):
             log.info("Skipping: %s already holds a complete result of this config.", ctx.output_dir)
             return read_results(ctx.output_dir)
         module = importlib.import_module(TASKS[name])
@@ -221,8 +222,8 @@ def run_task(cfg: DictConfig) -> object:
                 )
             # a rerun into the same folder starts over unless the earlier run completed
             started: dict[str, object] = {"status": "running", "error": None}
-            if cfg.get("data_dir") is not None:
-                started["data_dir_fingerprint"] = data_dir_fingerprint(cfg)
+            if fingerprint is not None:
+                started["data_dir_fingerprint"] = fingerprint
             update_results(ctx.output_dir, started, cfg)
         try:
             outcome = module.run(cfg, ctx)
