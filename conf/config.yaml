@@ -1,8 +1,9 @@
 # The composed config of `python -m parce_bench`. Its schema and every top-level default
-# (task, seed, trials, torch_threads, data_dir, data_labels, sweep_dir, navigation) are the
-# dataclass parce_bench.run.RunConfig, stored as `run_config`; plugin groups (estimator,
-# mapper, planner) get their nodes from the plugins' parameter dataclasses, and YAML files in
-# those folders are presets only. Override anything on the command line, e.g.
+# (task, seed, trials, torch_threads, data_workers, data_dir, data_labels, sweep_dir,
+# navigation) are the dataclass parce_bench.run.RunConfig, stored as `run_config`; plugin
+# groups (estimator, mapper, planner) get their nodes from the plugins' parameter
+# dataclasses, and YAML files in those folders are presets only. Override anything on the
+# command line, e.g.
 #   python -m parce_bench estimator=knn estimator.k=10 profile=quick task=evaluate
 defaults:
   - run_config

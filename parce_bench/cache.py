@@ -12,7 +12,6 @@ The root is ``$PARCE_BENCH_CACHE`` or ``~/.cache/parce_bench``.
 
 from __future__ import annotations
 
-import fcntl
 import functools
 import hashlib
 import importlib
@@ -32,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from parce_bench import file_locks
 from parce_bench.errors import ConfigError, CorruptArtifactError
 
 MANIFEST = "manifest.json"
@@ -264,8 +264,7 @@ class ArtifactCache:
                 f"Cannot create the cache folder {folder.parent} ({error.strerror}); point "
                 "PARCE_BENCH_CACHE at a folder you can write to."
             ) from error
-        with open(folder.parent / f".{folder.name}.lock", "w") as lock:
-            fcntl.flock(lock, fcntl.LOCK_EX)
+        with open(folder.parent / f".{folder.name}.lock", "w") as lock, _locked(lock.fileno()):
             found = self.get(kind, config)  # another process may have built it meanwhile
             if found is not None:
                 return found
@@ -300,3 +299,13 @@ class ArtifactCache:
                 if tmp.exists():
                     shutil.rmtree(tmp, ignore_errors=True)
         return folder
+
+
+@contextmanager
+def _locked(fd: int) -> Iterator[None]:
+    """The exclusive lock on ``fd`` while the block runs (released when ``fd`` closes)."""
+    file_locks.lock(fd)
+    try:
+        yield
+    finally:
+        file_locks.forget(fd)

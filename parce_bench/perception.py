@@ -94,7 +94,7 @@ def load_splits_for(run: RunConfig, ctx: RunContext) -> dict[str, ImageSet]:
     """The run's dataset (``seed``, ``data_dir``, ``data_labels``; built on first use)."""
     from parce_bench.data import dataset_from_config
 
-    return dataset_from_config(run, ctx.cache)
+    return dataset_from_config(run, ctx.cache, ctx.data_workers)
 
 
 def prepare_perception(

@@ -60,6 +60,9 @@ class RunConfig:
         trials: navigation trials per scenario; None = the profile's ``trials``.
         torch_threads: torch intra-op threads (written beside every timing); None = 2 for a
             single run, 1 per job in a ``-m`` sweep (one job per core).
+        data_workers: processes that render the simulator's images; None = one per core
+            for a single run, 1 per job in a ``-m`` sweep. The images are the same for any
+            number (:class:`~parce_bench.sim.dataset.DatasetGenerator`).
         data_dir: a folder of your own images instead of the simulator's
             (:mod:`parce_bench.data.folder`); None = render them.
         data_labels: ``simulator`` (exact ground-truth classes) or ``clusters`` (k-means).
@@ -81,6 +84,7 @@ class RunConfig:
     seed: int = bounded(0, ge=0, lt=2**32)
     trials: int | None = bounded(None, ge=1, le=100_000)
     torch_threads: int | None = bounded(None, ge=1, le=4096)
+    data_workers: int | None = bounded(None, ge=1, le=1024)
     data_dir: str | None = None
     data_labels: str = one_of("simulator", LABELLINGS)
     sweep_dir: str | None = None
@@ -186,7 +190,9 @@ def load_run_config(cfg: DictConfig | dict[str, Any]) -> RunConfig:
 
 @dataclass
 class RunContext:
-    """What every task gets besides the config: the run folder and the artifact cache."""
+    """What every task gets besides the config: the run folder, the artifact cache and the
+    number of processes that render images (``data_workers``, resolved)."""
 
     output_dir: Path
     cache: ArtifactCache
+    data_workers: int = 1

@@ -7,13 +7,13 @@ atomic, so a killed run never leaves half a file.
 
 from __future__ import annotations
 
-import fcntl
 import json
 import os
 from pathlib import Path
 from types import TracebackType
 from typing import Any
 
+from parce_bench import file_locks
 from parce_bench.cache import atomic_write_json
 from parce_bench.errors import CorruptArtifactError, RunFolderBusyError
 
@@ -76,7 +76,7 @@ class RunFolderLock:
         self.folder.mkdir(parents=True, exist_ok=True)
         fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
         try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            file_locks.lock(fd, blocking=False)
         except BlockingIOError:
             holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "unknown"
             os.close(fd)
@@ -100,5 +100,6 @@ class RunFolderLock:
         traceback: TracebackType | None,
     ) -> None:
         if self._fd is not None:
+            file_locks.forget(self._fd)
             os.close(self._fd)  # closing the descriptor releases the lock
             self._fd = None

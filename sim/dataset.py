@@ -18,16 +18,28 @@ built, fitted, tuned or calibrated on it.
 
 from __future__ import annotations
 
+import multiprocessing
+import os
+import signal
+import threading
+import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from tqdm.auto import tqdm
 
 from parce_bench.camera import CameraModel
 from parce_bench.imageset import OOD_LABEL, ImageSet
-from parce_bench.sim.assets import MAIN_KINDS, NOVEL_KINDS, OBJECT_KINDS, is_novel
+from parce_bench.sim.assets import (
+    MAIN_KINDS,
+    NOVEL_KINDS,
+    OBJECT_KINDS,
+    is_novel,
+)
 from parce_bench.sim.rendering import RenderConfig, object_mask, pixel_classes
-from parce_bench.sim.terrain import CLASS_NAMES, TerrainConfig, generate_terrain
+from parce_bench.sim.terrain import CLASS_NAMES, Terrain, TerrainConfig, generate_terrain
 from parce_bench.sim.world import PlacedObject, World
 
 #: Bump when generation changes in a way that changes the images (part of the cache key).
@@ -108,25 +120,165 @@ class GenerationConfig:
             raise ValueError("min_dominant_share must be in (0, 1] and min_object_share in (0, 1).")
 
 
-class DatasetGenerator:
-    """Renders ID and OOD images from the training worlds of a :class:`GenerationConfig`."""
+#: ID candidates drawn ahead per worker process (see :meth:`DatasetGenerator.id_images`).
+ID_BATCH_PER_WORKER = 4
 
-    def __init__(self, config: GenerationConfig) -> None:
+
+@dataclass(frozen=True)
+class View:
+    """A camera view to render: the rover ground frame at ``(x, y)`` with heading ``yaw``
+    in training world ``world``, with ``placed`` in it (an OOD view) or nothing (an ID view)."""
+
+    world: int
+    x: float
+    y: float
+    yaw: float
+    placed: PlacedObject | None = None
+
+
+@dataclass(frozen=True)
+class Placement:
+    """The random draws of one OOD candidate, which do not depend on the object's kind:
+    the camera pose, then the object's distance factor, bearing factor and heading (deg)."""
+
+    world: int
+    x: float
+    y: float
+    yaw: float
+    distance: float
+    bearing: float
+    heading: float
+
+
+class ViewRenderer:
+    """The training worlds' PyBullet side: renders :class:`View`\\ s, in this process or in
+    a worker's."""
+
+    def __init__(self, config: GenerationConfig, terrains: list[Terrain]) -> None:
         self.config = config
         self.camera = CameraModel(width=config.image_width, height=config.image_height)
+        self.worlds = [World(terrain, config.render) for terrain in terrains]
+
+    def render(self, view: View) -> tuple[np.ndarray, Any]:
+        """An ID view's image and dominant ground class (None if no class dominates enough),
+        or an OOD view's image and its object's exact mask."""
+        world = self.worlds[view.world]
+        position, rotation = world.ground_pose(view.x, view.y, view.yaw)
+        if view.placed is None:
+            return self._labelled(world, position, rotation)
+        body = world.add_object(view.placed)
+        try:
+            frame = world.render(self.camera, position, rotation)
+        finally:
+            world.remove_object(body)
+        return frame.rgb, object_mask(frame, [body])
+
+    def _labelled(self, world: World, position, rotation) -> tuple[np.ndarray, int | None]:
+        frame = world.render(self.camera, position, rotation)
+        classes = pixel_classes(frame, self.camera, world.terrain, world.terrain_body)
+        ground = classes[classes >= 0]
+        if ground.size < 0.3 * classes.size:
+            return frame.rgb, None
+        counts = np.bincount(ground, minlength=len(CLASS_NAMES))
+        label = int(np.argmax(counts))
+        dominant = counts[label] >= self.config.min_dominant_share * ground.size
+        return frame.rgb, label if dominant else None
+
+    def close(self) -> None:
+        for world in self.worlds:
+            world.close()
+
+
+class RenderPool:
+    """Worker processes, each with a :class:`ViewRenderer` of the same terrains.
+
+    Forked, so that they share the terrains and the object kinds registered at run time
+    without pickling them, and import nothing again (a script without a ``__main__`` guard
+    works); the parent's file locks are not kept by them (:mod:`parce_bench.file_locks`).
+    """
+
+    def __init__(self, config: GenerationConfig, terrains: list[Terrain], workers: int) -> None:
+        self._executor = ProcessPoolExecutor(
+            workers,
+            mp_context=multiprocessing.get_context("fork"),
+            initializer=_start_worker,
+            initargs=(config, terrains, os.getpid()),
+        )
+
+    @staticmethod
+    def available() -> bool:
+        """Whether this platform forks (not Windows): elsewhere rendering stays in one process."""
+        return "fork" in multiprocessing.get_all_start_methods()
+
+    def render(self, views: list[View]) -> list[tuple[np.ndarray, Any]]:
+        """The views' renders, in order."""
+        return list(self._executor.map(_render_in_worker, views))
+
+    def close(self) -> None:
+        self._executor.shutdown(wait=True, cancel_futures=True)
+
+
+_worker: list[ViewRenderer] = []  # a worker process's renderer
+
+
+def _start_worker(config: GenerationConfig, terrains: list[Terrain], parent: int) -> None:
+    # Ctrl-C reaches the whole process group: the parent handles it and ends the pool; the
+    # parent's SIGTERM handler (record the run as failed) is not the worker's to run
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _worker.append(ViewRenderer(config, terrains))
+
+    def exit_with_parent() -> None:  # a parent killed by SIGKILL cannot end its pool
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL_SECONDS)
+        os._exit(1)
+
+    threading.Thread(target=exit_with_parent, name="parent-watch", daemon=True).start()
+
+
+def _render_in_worker(view: View) -> tuple[np.ndarray, Any]:
+    return _worker[0].render(view)
+
+
+#: Seconds between a render worker's looks at whether its parent process still lives.
+PARENT_POLL_SECONDS = 1.0
+
+
+class DatasetGenerator:
+    """Renders ID and OOD images from the training worlds of a :class:`GenerationConfig`.
+
+    ``workers`` > 1 renders in that many worker processes (:class:`RenderPool`, each with its
+    own PyBullet worlds) while this process draws the camera poses from the one random
+    stream, so the images are the same for any number of workers (see :meth:`id_images`).
+    """
+
+    def __init__(self, config: GenerationConfig, workers: int = 1) -> None:
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+            raise ValueError(f"workers must be an integer ≥ 1, got {workers!r}.")
+        self.config = config
+        self.workers = workers if RenderPool.available() else 1
+        self.camera = CameraModel(width=config.image_width, height=config.image_height)
         self.rng = np.random.default_rng(config.seed)
-        self.worlds = [
-            World(
-                generate_terrain(config.terrain, TRAIN_WORLD_SEED_BASE + 1000 * config.seed + k),
-                config.render,
-            )
+        self.terrains = [
+            generate_terrain(config.terrain, TRAIN_WORLD_SEED_BASE + 1000 * config.seed + k)
             for k in range(config.train_worlds)
         ]
         # Ground cells of every class, per world, inside the margin: where to aim the camera.
-        self._cells = [self._class_cells(world) for world in self.worlds]
+        self._cells = [self._class_cells(terrain) for terrain in self.terrains]
+        self._renderer: ViewRenderer | None = None
+        self._pool: RenderPool | None = None
 
-    def _class_cells(self, world: World) -> list[np.ndarray]:
-        terrain = world.terrain
+    @property
+    def worlds(self) -> list[World]:
+        """This process's PyBullet worlds (built on first use), one per terrain."""
+        return self._local_renderer().worlds
+
+    def _local_renderer(self) -> ViewRenderer:
+        if self._renderer is None:
+            self._renderer = ViewRenderer(self.config, self.terrains)
+        return self._renderer
+
+    def _class_cells(self, terrain: Terrain) -> list[np.ndarray]:
         cells = terrain.config.texture_size
         step = terrain.config.size_m / cells
         coords = terrain.extent[0] + (np.arange(cells) + 0.5) * step
@@ -138,18 +290,34 @@ class DatasetGenerator:
         ]
 
     def close(self) -> None:
-        for world in self.worlds:
-            world.close()
+        """End the worker processes and disconnect this process's worlds (safe to call twice)."""
+        if self._pool is not None:
+            self._pool.close()
+            self._pool = None
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
 
-    # --- poses --------------------------------------------------------------------------------
-    def _pose_looking_at(self, world: World, target: np.ndarray, distance: float):
-        yaw = self.rng.uniform(-np.pi, np.pi)
-        xy = target - distance * np.array([np.cos(yaw), np.sin(yaw)])
-        return world.ground_pose(float(xy[0]), float(xy[1]), float(yaw)), yaw
+    def _render(self, views: list[View]) -> list[tuple[np.ndarray, Any]]:
+        """Render ``views`` in order, in the worker processes when there are any."""
+        if self.workers > 1 and len(views) > 1 and self._pool is None:
+            self._pool = RenderPool(self.config, self.terrains, self.workers)
+        if self._pool is not None:
+            return self._pool.render(views)
+        renderer = self._local_renderer()
+        return [renderer.render(view) for view in views]
 
     # --- ID -----------------------------------------------------------------------------------
     def id_images(self, progress: bool = True) -> ImageSet:
-        """``id_images`` labelled images, classes balanced by quota."""
+        """``id_images`` labelled images, classes balanced by quota.
+
+        Each candidate view is drawn for a class that is short of images, rendered, and kept
+        when its dominant class still has room. With workers, a batch of candidates is drawn
+        ahead for the classes short *now* and rendered together; when an accepted image fills
+        a class's quota the later candidates were drawn for the wrong classes, so the random
+        stream is rewound to just after the filling one and they are drawn again. The kept
+        images are thereby exactly those of one-at-a-time generation.
+        """
         cfg = self.config
         n_classes = len(CLASS_NAMES)
         quota = np.full(n_classes, cfg.id_images // n_classes)
@@ -157,45 +325,51 @@ class DatasetGenerator:
         counts = np.zeros(n_classes, dtype=int)
         images, labels = [], []
         attempts, max_attempts = 0, 40 * cfg.id_images
+        # fills of a quota rewind the batch, so a few renders per fill are drawn in vain
+        batch = 1 if self.workers == 1 else ID_BATCH_PER_WORKER * self.workers
         with tqdm(total=cfg.id_images, desc="ID images", disable=not progress) as bar:
             while counts.sum() < cfg.id_images:
-                attempts += 1
-                if attempts > max_attempts:
-                    raise RuntimeError(
-                        f"Could not fill the class quotas after {max_attempts} renders "
-                        f"(have {dict(zip(CLASS_NAMES, counts.tolist(), strict=True))}); lower "
-                        "min_dominant_share or make the rare classes' regions larger."
-                    )
-                wanted = int(self.rng.choice(np.flatnonzero(counts < quota)))
-                k = int(self.rng.integers(len(self.worlds)))
-                cells = self._cells[k][wanted]
-                if len(cells) == 0:
-                    continue
-                target = cells[self.rng.integers(len(cells))]
-                (position, rotation), _ = self._pose_looking_at(
-                    self.worlds[k], target, self.rng.uniform(*cfg.view_distance_m)
-                )
-                rgb, label = self._render_labelled(self.worlds[k], position, rotation)
-                if label is None or counts[label] >= quota[label]:
-                    continue
-                images.append(rgb)
-                labels.append(label)
-                counts[label] += 1
-                bar.update(1)
+                short = np.flatnonzero(counts < quota)
+                drafts = [self._id_candidate(short) for _ in range(batch)]
+                views = [view for view, _ in drafts if view is not None]
+                rendered = iter(self._render(views))
+                for view, state_after in drafts:
+                    attempts += 1
+                    if attempts > max_attempts:
+                        raise RuntimeError(
+                            f"Could not fill the class quotas after {max_attempts} renders "
+                            f"(have {dict(zip(CLASS_NAMES, counts.tolist(), strict=True))}); "
+                            "lower min_dominant_share or make the rare classes' regions larger."
+                        )
+                    if view is None:
+                        continue
+                    rgb, label = next(rendered)
+                    if label is None or counts[label] >= quota[label]:
+                        continue
+                    images.append(rgb)
+                    labels.append(label)
+                    counts[label] += 1
+                    bar.update(1)
+                    if counts[label] == quota[label]:  # the short classes change: redraw
+                        self.rng.bit_generator.state = state_after
+                        break
         masks = np.zeros((len(images), cfg.image_height, cfg.image_width), dtype=bool)
         return ImageSet(np.stack(images), np.array(labels), list(CLASS_NAMES), masks)
 
-    def _render_labelled(self, world: World, position, rotation) -> tuple[np.ndarray, int | None]:
-        """The image and its dominant ground class (None if no class dominates enough)."""
-        frame = world.render(self.camera, position, rotation)
-        classes = pixel_classes(frame, self.camera, world.terrain, world.terrain_body)
-        ground = classes[classes >= 0]
-        if ground.size < 0.3 * classes.size:
-            return frame.rgb, None
-        counts = np.bincount(ground, minlength=len(CLASS_NAMES))
-        label = int(np.argmax(counts))
-        dominant = counts[label] >= self.config.min_dominant_share * ground.size
-        return frame.rgb, label if dominant else None
+    def _id_candidate(self, short: np.ndarray) -> tuple[View | None, dict]:
+        """A view aimed at ground of a class in ``short`` (None when the chosen world has no
+        such ground), and the random stream's state after drawing it."""
+        cfg = self.config
+        wanted = int(self.rng.choice(short))
+        k = int(self.rng.integers(len(self.terrains)))
+        cells = self._cells[k][wanted]
+        if len(cells) == 0:
+            return None, self.rng.bit_generator.state
+        target = cells[self.rng.integers(len(cells))]
+        distance = self.rng.uniform(*cfg.view_distance_m)
+        yaw = self.rng.uniform(-np.pi, np.pi)
+        x, y = target - distance * np.array([np.cos(yaw), np.sin(yaw)])
+        return View(k, float(x), float(y), float(yaw)), self.rng.bit_generator.state
 
     # --- OOD ----------------------------------------------------------------------------------
     def ood_images(self, progress: bool = True) -> ImageSet:
@@ -220,25 +394,42 @@ class DatasetGenerator:
     def _object_images(
         self, kinds: tuple[str, ...], count: int, rng: np.random.Generator, desc: str, progress
     ) -> ImageSet:
+        """``count`` images, the kinds in turn, each kept when its object covers enough.
+
+        A candidate's random draws do not depend on its kind, which is the turn's: with
+        workers, the next candidates are rendered together as the current kind (right when
+        the ones before them are rejected, the usual case); after an accepted one, the rest
+        are rendered again as the next kind. The images are those of one-at-a-time generation.
+        """
         cfg = self.config
         images, masks = [], []
         attempts, max_attempts = 0, 40 * count
+        drafts: list[tuple[Placement, dict]] = []  # drawn (with the state before), undecided
         with tqdm(total=count, desc=desc, disable=not progress) as bar:
             while len(images) < count:
-                attempts += 1
-                if attempts > max_attempts:
-                    raise RuntimeError(
-                        f"Only {len(images)} of {count} {desc} after "
-                        f"{max_attempts} renders; lower min_object_share."
-                    )
                 kind = kinds[len(images) % len(kinds)]
-                world = self.worlds[int(rng.integers(len(self.worlds)))]
-                rgb, mask = self._render_object(world, kind, rng)
-                if mask.mean() < cfg.min_object_share:
-                    continue
-                images.append(rgb)
-                masks.append(mask)
-                bar.update(1)
+                while len(drafts) < self.workers:
+                    state_before = rng.bit_generator.state
+                    drafts.append((self._placement(rng), state_before))
+                views = [self._object_view(placement, kind) for placement, _ in drafts]
+                decided = 0
+                for rgb, mask in self._render(views):
+                    decided += 1
+                    attempts += 1
+                    if attempts > max_attempts:
+                        raise RuntimeError(
+                            f"Only {len(images)} of {count} {desc} after "
+                            f"{max_attempts} renders; lower min_object_share."
+                        )
+                    if mask.mean() < cfg.min_object_share:
+                        continue
+                    images.append(rgb)
+                    masks.append(mask)
+                    bar.update(1)
+                    break  # the next image is of the next kind
+                drafts = drafts[decided:]
+        if drafts:  # drawn ahead but not needed: leave the stream where one-at-a-time would
+            rng.bit_generator.state = drafts[0][1]
         shape = (0, cfg.image_height, cfg.image_width)
         labels = np.full(len(images), OOD_LABEL)
         return ImageSet(
@@ -248,25 +439,25 @@ class DatasetGenerator:
             np.stack(masks) if masks else np.zeros(shape, bool),
         )
 
-    def _render_object(
-        self, world: World, kind: str, rng: np.random.Generator
-    ) -> tuple[np.ndarray, np.ndarray]:
-        cfg = self.config
-        half = world.terrain.config.size_m / 2.0 - cfg.world_margin_m
+    def _placement(self, rng: np.random.Generator) -> Placement:
+        half = self.terrains[0].config.size_m / 2.0 - self.config.world_margin_m
+        world = int(rng.integers(len(self.terrains)))
         x, y = rng.uniform(-half, half, size=2)
         yaw = rng.uniform(-np.pi, np.pi)
-        position, rotation = world.ground_pose(float(x), float(y), float(yaw))
+        distance = rng.uniform(*self.config.object_distance_m)
+        bearing = rng.uniform(-0.4, 0.4)
+        heading = rng.uniform(0, 360)
+        return Placement(world, float(x), float(y), float(yaw), distance, bearing, heading)
+
+    def _object_view(self, placement: Placement, kind: str) -> View:
+        """The view of ``placement`` with an object of ``kind`` in it."""
         size = float(np.ptp(PlacedObject(kind, 0.0, 0.0).footprint(), axis=0).max())
-        distance = max(1.0, size / 4.0) * rng.uniform(*cfg.object_distance_m)
-        # Somewhere across the horizontal field of view, facing any way.
-        bearing = np.radians(rng.uniform(-0.4, 0.4) * self.camera.fov_x_deg)
-        ox = x + distance * np.cos(yaw + bearing)
-        oy = y + distance * np.sin(yaw + bearing)
-        # The object's variant (pose, type) follows from this placement (assets.placement_variant).
-        placed = PlacedObject(kind, float(ox), float(oy), float(rng.uniform(0, 360)))
-        body = world.add_object(placed)
-        try:
-            frame = world.render(self.camera, position, rotation)
-        finally:
-            world.remove_object(body)
-        return frame.rgb, object_mask(frame, [body])
+        # wider objects (the habitat) stand farther off so that they fit the frame
+        distance = max(1.0, size / 4.0) * placement.distance
+        # somewhere across the horizontal field of view, facing any way
+        bearing = np.radians(placement.bearing * self.camera.fov_x_deg)
+        ox = placement.x + distance * np.cos(placement.yaw + bearing)
+        oy = placement.y + distance * np.sin(placement.yaw + bearing)
+        # the object's variant (pose, type) follows from this placement (assets.placement_variant)
+        placed = PlacedObject(kind, float(ox), float(oy), float(placement.heading))
+        return View(placement.world, placement.x, placement.y, placement.yaw, placed)

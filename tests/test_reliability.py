@@ -238,6 +238,46 @@ def test_a_sweep_worker_ends_when_its_parent_dies(tmp_path):
     assert not _alive(child)
 
 
+def test_render_workers_end_when_their_parent_dies(tmp_path):
+    parent = textwrap.dedent(
+        """
+        import time
+        from parce_bench.sim import dataset
+        dataset.PARENT_POLL_SECONDS = 0.1
+        config = dataset.GenerationConfig(image_height=24, image_width=32, train_worlds=1)
+        generator = dataset.DatasetGenerator(config, workers=2)
+        views = [dataset.View(0, 0.0, 0.0, 0.0), dataset.View(0, 1.0, 0.0, 0.0)]
+        generator._render(views)
+        print(*(p.pid for p in generator._pool._executor._processes.values()), flush=True)
+        time.sleep(120)
+        """
+    )
+    process = subprocess.Popen(
+        [sys.executable, "-c", parent], stdout=subprocess.PIPE, text=True, cwd=tmp_path
+    )
+    workers = [int(pid) for pid in process.stdout.readline().split()]
+    assert len(workers) == 2 and all(_alive(pid) for pid in workers)
+    process.kill()  # SIGKILL: the pool is not shut down
+    process.wait()
+    deadline = time.monotonic() + 15
+    while any(_alive(pid) for pid in workers) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(_alive(pid) for pid in workers)
+
+
+def test_a_forked_child_does_not_keep_the_run_folder_lock(tmp_path):
+    with RunFolderLock(tmp_path):
+        child = os.fork()
+        if child == 0:  # a render worker, say: outlives the lock's holder for a while
+            time.sleep(3)
+            os._exit(0)
+    try:
+        with RunFolderLock(tmp_path):  # refused if the child still held the lock
+            pass
+    finally:
+        os.waitpid(child, 0)
+
+
 # --- checks made before any work -------------------------------------------------------------
 def test_a_waypoint_beyond_the_terrain_is_refused_before_any_work():
     register_configs()

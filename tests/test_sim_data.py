@@ -85,6 +85,42 @@ def test_ood_masks_are_exactly_the_objects_pixels(generator):
     assert all(len(world.objects) == 0 for world in generator.worlds)  # objects removed again
 
 
+def _generated(config: GenerationConfig, workers: int):
+    generator = DatasetGenerator(config, workers=workers)
+    try:
+        sets = generator.id_images(False), generator.ood_images(False)
+        state = generator.rng.bit_generator.state
+        return (*sets, generator.novel_images(False)), state
+    finally:
+        generator.close()
+
+
+def test_the_images_are_the_same_for_any_number_of_render_workers():
+    # 4 per class: quotas fill often (each fill rewinds the drawn-ahead ID views), and most
+    # OOD candidates are too small to keep (each kept one re-renders the rest as the next kind)
+    config = GenerationConfig(
+        image_height=24,
+        image_width=32,
+        id_images=32,
+        ood_images=6,
+        novel_images=3,
+        train_worlds=2,
+        seed=5,
+    )
+    (one, one_state), (three, three_state) = _generated(config, 1), _generated(config, 3)
+    for a, b in zip(one, three, strict=True):
+        np.testing.assert_array_equal(a.images, b.images)
+        np.testing.assert_array_equal(a.labels, b.labels)
+        np.testing.assert_array_equal(a.masks, b.masks)
+    assert one_state == three_state  # the random stream ends where one-at-a-time leaves it
+    assert np.bincount(one[0].labels, minlength=8).tolist() == [4] * 8
+
+
+def test_render_workers_must_be_a_positive_count():
+    with pytest.raises(ValueError, match="workers must be an integer ≥ 1, got 0"):
+        DatasetGenerator(GenerationConfig(train_worlds=1), workers=0)
+
+
 def test_dataset_is_cached_and_keyed_on_its_config(quick_dataset, quick_profile):
     cache = ArtifactCache()
     key = dataset_key(quick_profile, 0)

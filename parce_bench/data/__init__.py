@@ -97,6 +97,7 @@ def load_dataset(
     data_dir: str | Path | None = None,
     labels: str = "simulator",
     progress: bool = True,
+    workers: int = 1,
 ) -> dict[str, ImageSet]:
     """The dataset's four splits, built through the cache on first use.
 
@@ -109,6 +110,8 @@ def load_dataset(
             instead of the simulator's.
         labels: ``"simulator"`` (exact ground-truth classes) or ``"clusters"`` (k-means).
         progress: show progress bars while building.
+        workers: processes that render the images (the same images for any number; not
+            part of the cache key).
     """
     profile, cache = as_profile(profile), as_cache(cache)
     key = dataset_key(profile, seed, data_dir, labels)
@@ -118,7 +121,7 @@ def load_dataset(
         if data_dir is not None:
             id_all, ood = read_image_folder(checked_folder(data_dir), profile)
         else:
-            id_all, ood, novel = generate(profile, seed, progress)
+            id_all, ood, novel = generate(profile, seed, progress, workers)
         if labels == "clusters":
             id_all = cluster_labelled(id_all, len(id_all.class_names), seed)
             ood = dataclasses.replace(ood, class_names=list(id_all.class_names))
@@ -140,10 +143,19 @@ def load_dataset(
     return load_splits(folder)
 
 
-def dataset_from_config(run: RunConfig, cache: ArtifactCache | None = None) -> dict[str, ImageSet]:
+def dataset_from_config(
+    run: RunConfig, cache: ArtifactCache | None = None, workers: int = 1
+) -> dict[str, ImageSet]:
     """:func:`load_dataset` with the run's ``profile``, ``seed``, ``data_dir`` and
-    ``data_labels``."""
-    return load_dataset(run.profile, run.seed, cache, data_dir=run.data_dir, labels=run.data_labels)
+    ``data_labels``, rendered by ``workers`` processes."""
+    return load_dataset(
+        run.profile,
+        run.seed,
+        cache,
+        data_dir=run.data_dir,
+        labels=run.data_labels,
+        workers=workers,
+    )
 
 
 def check_data_options(data_dir: Any, labels: Any) -> Path | None:

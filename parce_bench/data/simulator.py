@@ -34,12 +34,13 @@ def generation_config(profile: ProfileConfig, seed: int):
 
 
 def generate(
-    profile: ProfileConfig, seed: int, progress: bool
+    profile: ProfileConfig, seed: int, progress: bool, workers: int = 1
 ) -> tuple[ImageSet, ImageSet, ImageSet | None]:
-    """ID images, OOD images and the held-out novel set (None when the profile asks for none)."""
+    """ID images, OOD images and the held-out novel set (None when the profile asks for
+    none), rendered by ``workers`` processes."""
     from parce_bench.sim.dataset import DatasetGenerator
 
-    generator = DatasetGenerator(generation_config(profile, seed))
+    generator = DatasetGenerator(generation_config(profile, seed), workers)
     try:
         id_images, ood = generator.id_images(progress), generator.ood_images(progress)
         novel = generator.novel_images(progress) if profile.novel_images else None

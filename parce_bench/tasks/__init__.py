@@ -67,14 +67,18 @@ def check_run(run: RunConfig) -> None:
 
 
 def make_context(run: RunConfig) -> RunContext:
-    """Set torch's threads and the seeds; the run folder and the cache."""
+    """Set torch's threads and the seeds; the run folder, the cache and the render workers."""
+    cores = os.cpu_count() or 1
+    # sweep jobs run one per core: more threads or workers per job would only oversubscribe
     threads = run.torch_threads
     if threads is None:
-        # sweep jobs run one per core: more threads per job would only oversubscribe the cores
-        threads = 1 if in_sweep() else min(2, os.cpu_count() or 1)
+        threads = 1 if in_sweep() else min(2, cores)
     torch.set_num_threads(threads)
     seed_everything(run.seed)
-    return RunContext(output_dir=output_dir(), cache=ArtifactCache())
+    workers = run.data_workers
+    if workers is None:
+        workers = 1 if in_sweep() else cores
+    return RunContext(output_dir=output_dir(), cache=ArtifactCache(), data_workers=workers)
 
 
 #: Tasks whose run folder ends with a complete results.json (so a rerun can skip them):

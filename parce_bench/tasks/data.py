@@ -110,7 +110,7 @@ def format_summary(summary: dict) -> str:
 
 def run(run: RunConfig, ctx: RunContext) -> dict[str, ImageSet]:
     """Render (or load from the cache) the dataset; write previews and results.json ``data``."""
-    splits = dataset_from_config(run, ctx.cache)
+    splits = dataset_from_config(run, ctx.cache, ctx.data_workers)
     summary = summarize(splits)
     print(format_summary(summary))
     previews = write_previews(splits, ctx.output_dir)
