@@ -10,12 +10,19 @@ import pytest
 
 # Tests build their own artifacts (datasets, models) in a fresh cache, so they exercise the
 # real build paths; set PARCE_BENCH_TEST_CACHE to a folder to reuse one while developing.
-# A fresh cache is removed when the (worker) process ends: each run would leave ~30 MB behind.
+# The fresh cache is made by the process that starts the run (pytest-xdist's controller) and
+# shared by its workers, which inherit the environment: the cache's file locks let one worker
+# build an artifact while another waits for it, so the quick dataset and models are built
+# once per run. It is removed when that process ends: each run would leave ~30 MB behind.
+SESSION_CACHE = "PARCE_BENCH_TEST_SESSION_CACHE"
 if os.environ.get("PARCE_BENCH_TEST_CACHE"):
     os.environ["PARCE_BENCH_CACHE"] = os.environ["PARCE_BENCH_TEST_CACHE"]
+elif os.environ.get(SESSION_CACHE) and "PYTEST_XDIST_WORKER" in os.environ:
+    os.environ["PARCE_BENCH_CACHE"] = os.environ[SESSION_CACHE]
 else:
-    os.environ["PARCE_BENCH_CACHE"] = tempfile.mkdtemp(prefix="parce_bench_test_cache_")
-    atexit.register(shutil.rmtree, os.environ["PARCE_BENCH_CACHE"], ignore_errors=True)
+    os.environ[SESSION_CACHE] = tempfile.mkdtemp(prefix="parce_bench_test_cache_")
+    os.environ["PARCE_BENCH_CACHE"] = os.environ[SESSION_CACHE]
+    atexit.register(shutil.rmtree, os.environ[SESSION_CACHE], ignore_errors=True)
 
 
 #: Fixtures that render the quick dataset or train the quick models: a test that uses one is
@@ -54,7 +61,7 @@ def quick_dataset(quick_profile):
     """
     from parce_bench.data import load_dataset
 
-    return load_dataset(quick_profile, seed=0, progress=False)
+    return load_dataset(quick_profile, seed=0, progress=False, workers=os.cpu_count() or 1)
 
 
 @pytest.fixture(scope="session")

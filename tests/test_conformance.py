@@ -1,5 +1,7 @@
 """The conformance kit over every registered estimator and mapper: no new test per plugin."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -11,16 +13,27 @@ from parce_bench.testing import check_estimator, check_mapper
 pytestmark = pytest.mark.integration
 
 
+#: Training cut short for the conformance checks, which check the interface (fit, shapes,
+#: determinism, input checks, save → load), not how well a network learned; the tests of
+#: what a plugin scores below use its defaults.
+SHORT_TRAINING = {"epochs": 1, "min_steps": 10, "members": 2}
+
+
+def _short(registry, name):
+    fields = {field.name for field in dataclasses.fields(registry.get(name).Params)}
+    return registry.create(name, **{k: v for k, v in SHORT_TRAINING.items() if k in fields})
+
+
 @pytest.mark.parametrize("name", estimators.names())
 def test_estimator_conformance(name, perception):
     models, train, holdout, images = perception
-    check_estimator(estimators.create(name), models, train, holdout, images)
+    check_estimator(_short(estimators, name), models, train, holdout, images)
 
 
 @pytest.mark.parametrize("name", mappers.names())
 def test_mapper_conformance(name, perception):
     models, train, holdout, images = perception
-    check_mapper(mappers.create(name), models, train, holdout, images)
+    check_mapper(_short(mappers, name), models, train, holdout, images)
 
 
 # Higher = more competent, for every plugin: a sign error in an adapter (pytorch-ood's
