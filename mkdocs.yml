@@ -69,6 +69,7 @@ nav:
       - Results: results/index.md
       - The main job: results/main_job.md
       - Overall estimators: results/overall_estimators.md
+      - Regional mappers: results/regional_mappers.md
       - Planners: results/planners.md
   - Experiments:
       - Experiments: experiments/index.md
