@@ -43,6 +43,13 @@ def pytest_collection_modifyitems(config, items):
         raise pytest.UsageError(
             f"Mark these tests unit or integration (pytestmark in their module): {unmarked[:5]}"
         )
+    # the longest test (a few minutes on its own) starts first, so that it does not run
+    # alone at the end while the other worker has nothing left to do (stable sort)
+    items.sort(key=lambda item: LONGEST_TEST not in item.nodeid)
+
+
+#: The suite's longest test.
+LONGEST_TEST = "test_chaos.py::test_a_job_killed_in_every_stage"
 
 
 @pytest.fixture(scope="session")
