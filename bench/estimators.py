@@ -64,6 +64,12 @@ def main() -> None:
     parser.add_argument("--profile", default="default")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument(
+        "--training-threads",
+        type=int,
+        help="the profile's training_threads (part of the models' cache key: give the value "
+        "a run used to reuse its models)",
+    )
     parser.add_argument("--frames", type=int, default=40, help="frames timed at batch 1")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--quality", action="store_true", help="also the evaluation tables")
@@ -83,6 +89,8 @@ def main() -> None:
     from parce_bench.data import load_dataset
 
     profile = load_profile(args.profile)
+    if args.training_threads:
+        profile = dataclasses.replace(profile, training_threads=args.training_threads)
     if args.id_images:
         profile = dataclasses.replace(
             profile, id_images=args.id_images, ood_images=max(args.id_images // 5, 10)
