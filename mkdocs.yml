@@ -83,4 +83,5 @@ nav:
       - Timings: experiments/timings.md
       - World render time: experiments/world_render_time.md
       - Regional baselines' cost: experiments/regional_baselines_cost.md
+      - Performance: experiments/performance.md
       - Ray launcher: experiments/ray_launcher.md

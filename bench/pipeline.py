@@ -9,7 +9,8 @@ worktree of that commit in a virtual environment of its own, which borrows this 
 installed packages) and once with this checkout's. Prints each stage's seconds (from
 ``results.json``'s ``stage_seconds``), the wall time and the peak resident memory of each
 run, and the ratios this / baseline. Both runs get the same ``--args``, so a thread count
-given there (``torch_threads=1 profile.training_threads=1``) holds for both.
+given there (``torch_threads=1 profile.training_threads=1``) holds for both; ``--this-args``
+go to this checkout's run only (keys the baseline does not know, e.g. ``data_workers=1``).
 """
 
 from __future__ import annotations
@@ -39,7 +40,8 @@ def baseline_python(commit: str, folder: Path) -> Path:
         check=True,
         capture_output=True,
     )
-    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
+    # no pip of its own: its bundled setuptools would shadow the borrowed one
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
     python = venv / "bin" / "python"
     packages = subprocess.run(
         [str(python), "-c", "import site; print(site.getsitepackages()[0])"],
@@ -51,9 +53,11 @@ def baseline_python(commit: str, folder: Path) -> Path:
     Path(packages, "borrowed.pth").write_text("\n".join(site.getsitepackages()) + "\n")
     subprocess.run(
         [
-            str(python),
+            sys.executable,
             "-m",
             "pip",
+            "--python",
+            str(python),
             "install",
             "-q",
             "--no-deps",
@@ -86,6 +90,9 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--baseline", default="27701ba", help="the commit to compare with")
     parser.add_argument("--args", nargs="*", default=DEFAULT_ARGS, help="the job's overrides")
+    parser.add_argument(
+        "--this-args", nargs="*", default=[], help="more overrides for this checkout's run only"
+    )
     parser.add_argument("--workdir", type=Path, help="default: a new temporary folder")
     options = parser.parse_args()
     workdir = options.workdir or Path(tempfile.mkdtemp(prefix="parce_bench_pipeline_"))
@@ -97,10 +104,14 @@ def main() -> int:
     print(f"this checkout {head} vs {options.baseline}; {os.cpu_count()} cores; workdir {workdir}")
     python = baseline_python(options.baseline, workdir / "baseline")
     runs = {}
-    for name, interpreter in (("baseline", python), ("this", Path(sys.executable))):
+    jobs = (
+        ("baseline", python, options.args),
+        ("this", Path(sys.executable), [*options.args, *options.this_args]),
+    )
+    for name, interpreter, args in jobs:
         (workdir / name).mkdir(exist_ok=True)
-        print(f"running {name}...", flush=True)
-        runs[name] = run_job(interpreter, options.args, workdir / name)
+        print(f"running {name}: {' '.join(args)}", flush=True)
+        runs[name] = run_job(interpreter, args, workdir / name)
     print(f"\n| | {options.baseline} | {head} | ratio |\n|---|---|---|---|")
     for key in (*STAGES, "wall", "peak_mib"):
         before, after = runs["baseline"].get(key), runs["this"].get(key)
