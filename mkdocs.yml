@@ -71,6 +71,7 @@ nav:
       - Overall estimators: results/overall_estimators.md
       - Regional mappers: results/regional_mappers.md
       - Planners: results/planners.md
+      - Mapper navigation: results/mapper_navigation.md
   - Experiments:
       - Experiments: experiments/index.md
       - The main job on the previous world: experiments/previous_world.md
