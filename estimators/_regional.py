@@ -16,7 +16,6 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
-from torchvision.transforms.functional import gaussian_blur
 from tqdm.auto import tqdm
 
 from parce_bench.images import to_tensor
@@ -45,6 +44,9 @@ def to_image(score: torch.Tensor, size: tuple[int, int], blur_sigma: float = 0.0
         score = F.interpolate(score, size=size, mode="bilinear", align_corners=False)
     sigma = blur_sigma * size[0] / 240
     if sigma > 0:
+        # imported on use: torchvision's import brings torch._dynamo, ~2 s of every start
+        from torchvision.transforms.functional import gaussian_blur
+
         kernel = 2 * int(4 * sigma + 0.5) + 1
         score = gaussian_blur(score, [kernel, kernel], [sigma, sigma])
     return score.squeeze(1).double()

@@ -23,30 +23,27 @@ from __future__ import annotations
 import copy
 from abc import abstractmethod
 from dataclasses import dataclass
-from typing import ClassVar
+from types import ModuleType
+from typing import TYPE_CHECKING, ClassVar
 
 import torch
-from pytorch_ood.api import Detector
-from pytorch_ood.detector import (
-    DICE,
-    KNN,
-    MCD,
-    ODIN,
-    EnergyBased,
-    Entropy,
-    KLMatching,
-    Mahalanobis,
-    MaxSoftmax,
-    OpenMax,
-    ReAct,
-    TemperatureScaling,
-    ViM,
-)
 
 from parce_bench.images import to_tensor
 from parce_bench.imageset import ImageSet
 from parce_bench.interfaces import OverallEstimator, PerceptionModels
 from parce_bench.params import bounded
+
+if TYPE_CHECKING:
+    from pytorch_ood.api import Detector
+
+
+def _detectors() -> ModuleType:
+    """pytorch-ood's detectors, imported on first use: pytorch-ood imports torchvision and
+    torch._dynamo (about 2 s), which listing the plugins or checking a config never needs."""
+    import pytorch_ood.detector
+
+    return pytorch_ood.detector
+
 
 #: Images per forward pass when extracting the fitting representation.
 FIT_BATCH = 256
@@ -148,7 +145,7 @@ class MaxSoftmaxEstimator(PytorchOODEstimator):
     probabilistic: ClassVar[bool] = True  # the max softmax is a probability
 
     def make_detector(self, models: PerceptionModels) -> Detector:
-        return MaxSoftmax(None)
+        return _detectors().MaxSoftmax(None)
 
 
 class TemperatureEstimator(PytorchOODEstimator):
@@ -158,14 +155,14 @@ class TemperatureEstimator(PytorchOODEstimator):
     probabilistic: ClassVar[bool] = True
 
     def make_detector(self, models: PerceptionModels) -> Detector:
-        return TemperatureScaling(None)
+        return _detectors().TemperatureScaling(None)
 
 
 class EntropyEstimator(PytorchOODEstimator):
     """Negative entropy of the softmax."""
 
     def make_detector(self, models: PerceptionModels) -> Detector:
-        return Entropy(None)
+        return _detectors().Entropy(None)
 
 
 @dataclass
@@ -181,7 +178,7 @@ class EnergyEstimator(PytorchOODEstimator):
     Params = EnergyParams
 
     def make_detector(self, models: PerceptionModels) -> Detector:
-        return EnergyBased(None, t=self.params.temperature)
+        return _detectors().EnergyBased(None, t=self.params.temperature)
 
 
 class KLMatchingEstimator(PytorchOODEstimator):
@@ -192,7 +189,7 @@ class KLMatchingEstimator(PytorchOODEstimator):
     fit_split: ClassVar[str] = "holdout"
 
     def make_detector(self, models: PerceptionModels) -> Detector:
-        return KLMatching(None)
+        return _detectors().KLMatching(None)
 
 
 @dataclass
@@ -218,7 +215,7 @@ class OpenMaxEstimator(PytorchOODEstimator):
 
     def make_detector(self, models: PerceptionModels) -> Detector:
         alpha = min(self.params.alpha, len(models.class_names))
-        return OpenMax(None, tailsize=self.params.tailsize, alpha=alpha)
+        return _detectors().OpenMax(None, tailsize=self.params.tailsize, alpha=alpha)
 
 
 # --- feature-based ---------------------------------------------------------------------
@@ -231,7 +228,7 @@ class MahalanobisEstimator(PytorchOODEstimator):
     precise: ClassVar[bool] = True
 
     def make_detector(self, models: PerceptionModels) -> Detector:
-        return Mahalanobis(None)
+        return _detectors().Mahalanobis(None)
 
 
 @dataclass
@@ -248,7 +245,7 @@ class KNNEstimator(PytorchOODEstimator):
     inputs: ClassVar[str] = "features"
 
     def make_detector(self, models: PerceptionModels) -> Detector:
-        return KNN(None, k=self.params.k)
+        return _detectors().KNN(None, k=self.params.k)
 
 
 @dataclass
@@ -266,7 +263,7 @@ class DICEEstimator(PytorchOODEstimator):
 
     def make_detector(self, models: PerceptionModels) -> Detector:
         head = models.classifier.head
-        return DICE(None, w=head.weight, b=head.bias, p=self.params.p)
+        return _detectors().DICE(None, w=head.weight, b=head.bias, p=self.params.p)
 
 
 @dataclass
@@ -290,7 +287,7 @@ class ViMEstimator(PytorchOODEstimator):
             self.params.d < width,
             f"vim's d = {self.params.d} must be below the feature width {width}.",
         )
-        return ViM(None, d=self.params.d, w=head.weight, b=head.bias)
+        return _detectors().ViM(None, d=self.params.d, w=head.weight, b=head.bias)
 
 
 @dataclass
@@ -308,7 +305,9 @@ class ReActEstimator(PytorchOODEstimator):
     api: ClassVar[str] = "feature_maps"  # pytorch-ood's ReAct clips any activation tensor
 
     def make_detector(self, models: PerceptionModels) -> Detector:
-        return ReAct(None, head=models.classifier.head, percentile=self.params.percentile)
+        return _detectors().ReAct(
+            None, head=models.classifier.head, percentile=self.params.percentile
+        )
 
 
 # --- methods that run the network themselves -------------------------------------------
@@ -327,7 +326,9 @@ class ODINEstimator(PytorchOODEstimator):
     inputs: ClassVar[str] = "images"
 
     def make_detector(self, models: PerceptionModels) -> Detector:
-        return ODIN(models.classifier, eps=self.params.eps, temperature=self.params.temperature)
+        return _detectors().ODIN(
+            models.classifier, eps=self.params.eps, temperature=self.params.temperature
+        )
 
     def _outlier_scores(self, x: torch.Tensor) -> torch.Tensor:
         with torch.enable_grad():  # score() runs under no_grad; ODIN needs input gradients
@@ -355,7 +356,9 @@ class MCDropoutEstimator(PytorchOODEstimator):
     probabilistic: ClassVar[bool] = True
 
     def make_detector(self, models: PerceptionModels) -> Detector:
-        return MCD(copy.deepcopy(models.classifier), samples=self.params.samples, mode="mean")
+        return _detectors().MCD(
+            copy.deepcopy(models.classifier), samples=self.params.samples, mode="mean"
+        )
 
     def _outlier_scores(self, x: torch.Tensor) -> torch.Tensor:
         scores = []

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 import torch.nn.functional as F
-from torchvision.transforms.functional import gaussian_blur
 
+from parce_bench.estimators._regional import to_image
 from parce_bench.images import to_tensor
 from parce_bench.imageset import ImageSet
 from parce_bench.interfaces import PerceptionModels, RegionalMapper
@@ -95,9 +95,4 @@ class PadimMap(RegionalMapper):
         )  # (P, B, d)
         squared = ((diff @ torch.from_numpy(self.precision_)) * diff).sum(dim=2).clamp(min=0)
         distance = squared.sqrt().T.reshape(-1, 1, h, w)
-        distance = F.interpolate(distance, size=x.shape[-2:], mode="bilinear", align_corners=False)
-        sigma = self.params.blur_sigma * x.shape[-2] / 240
-        if sigma > 0:
-            kernel = 2 * int(4 * sigma + 0.5) + 1
-            distance = gaussian_blur(distance, [kernel, kernel], [sigma, sigma])
-        return -distance.squeeze(1).double()
+        return -to_image(distance, tuple(x.shape[-2:]), self.params.blur_sigma)

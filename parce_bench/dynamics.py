@@ -16,7 +16,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import lfilter
 
 STATE_DIM = 5
 COMMAND_DIM = 2
@@ -81,6 +80,9 @@ class Dynamics:
     @staticmethod
     def _lag(command: np.ndarray, start: np.ndarray, gain: float) -> np.ndarray:
         """s_{k+1} = (1 − gain)·s_k + gain·u_k for every row, as a linear filter."""
+        # imported on use: scipy.signal takes ~1.5 s to import, which a config check never needs
+        from scipy.signal import lfilter
+
         initial = ((1 - gain) * start)[:, None]
         out, _ = lfilter([gain], [1.0, -(1.0 - gain)], command, axis=1, zi=initial)
         return out
