@@ -155,15 +155,17 @@ def test_bad_config_value_is_one_clear_line(tmp_path):
     result = run_cli("task=list", "torch_threads=0", cwd=tmp_path)
     assert result.returncode == 2 and "torch_threads must be" in result.stderr
     assert "Traceback" not in result.stderr
+    # the command line prints what this check returns (in-process: no start-up per case)
+    register_configs()
     for task, value, message in [
         ("list", "seed=-1", "seed must be in [0, 4294967296), got -1."),
         ("list", "seed=abc", "Bad value in 'seed': Value 'abc'"),
         ("navigate", "trials=abc", "Bad value in 'trials': Value 'abc'"),  # no model built
         ("list", "torch_threads=100", "torch_threads must be ≤ "),  # cores × 4 at most
+        ("data", "data_workers=0", "data_workers must be in [1, 1024], got 0."),
     ]:
-        bad = run_cli(f"task={task}", value, cwd=tmp_path)
-        assert bad.returncode == 2 and message in bad.stderr, (value, bad.stderr)
-        assert "Traceback" not in bad.stderr
+        error = check_sweep_values([f"task={task}", value])
+        assert error is not None and message in error, (value, error)
 
 
 @pytest.mark.slow
