@@ -122,6 +122,8 @@ class GenerationConfig:
 
 #: ID candidates drawn ahead per worker process (see :meth:`DatasetGenerator.id_images`).
 ID_BATCH_PER_WORKER = 4
+#: Seconds between a render worker's looks at whether its parent process still lives.
+PARENT_POLL_SECONDS = 1.0
 
 
 @dataclass(frozen=True)
@@ -238,10 +240,6 @@ def _start_worker(config: GenerationConfig, terrains: list[Terrain], parent: int
 
 def _render_in_worker(view: View) -> tuple[np.ndarray, Any]:
     return _worker[0].render(view)
-
-
-#: Seconds between a render worker's looks at whether its parent process still lives.
-PARENT_POLL_SECONDS = 1.0
 
 
 class DatasetGenerator:
