@@ -497,3 +497,18 @@ def test_the_command_line_shows_each_warning_once(capsys):
     assert capsys.readouterr().err == (
         "parce_bench: warning: z hit the end\nparce_bench: warning: another\n"
     )
+
+
+def test_render_workers_default_to_one_per_core_outside_a_sweep(tmp_path, monkeypatch):
+    import torch
+
+    from parce_bench.run import RunConfig
+    from parce_bench.tasks import make_context
+
+    monkeypatch.chdir(tmp_path)  # make_context's run folder outside Hydra: the working dir
+    threads = torch.get_num_threads()  # make_context sets them for the task
+    try:
+        assert make_context(RunConfig()).data_workers == (os.cpu_count() or 1)
+        assert make_context(RunConfig(data_workers=3)).data_workers == 3
+    finally:
+        torch.set_num_threads(threads)
