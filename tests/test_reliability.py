@@ -266,16 +266,21 @@ def test_render_workers_end_when_their_parent_dies(tmp_path):
 
 
 def test_a_forked_child_does_not_keep_the_run_folder_lock(tmp_path):
+    started, report = os.pipe()
     with RunFolderLock(tmp_path):
         child = os.fork()
         if child == 0:  # a render worker, say: outlives the lock's holder for a while
+            os.write(report, b"1")  # after the fork handlers ran
             time.sleep(3)
             os._exit(0)
+        assert os.read(started, 1) == b"1"
     try:
         with RunFolderLock(tmp_path):  # refused if the child still held the lock
             pass
     finally:
         os.waitpid(child, 0)
+        os.close(started)
+        os.close(report)
 
 
 # --- checks made before any work -------------------------------------------------------------
