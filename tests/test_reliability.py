@@ -383,3 +383,22 @@ def test_a_signal_dropped_inside_a_weakref_callback_still_ends_the_task():
         with pytest.raises(Terminated):
             raise_if_interrupted()  # ... which the next checkpoint raises again
     raise_if_interrupted()  # outside the task nothing is pending
+
+
+def test_a_signal_in_a_weakref_callback_or_del_is_kept_without_a_traceback():
+    import weakref
+
+    from parce_bench.tasks import _dropped_there
+
+    frames = []
+
+    class Dying:
+        def __del__(self):
+            frames.append(sys._getframe())
+
+    Dying()
+    thing = Dying.__new__(type("Thing", (), {}))
+    weakref.finalize(thing, lambda: frames.append(sys._getframe(1)))  # called from weakref.py
+    del thing
+    assert [_dropped_there(frame) for frame in frames] == [True, True]
+    assert not _dropped_there(sys._getframe())

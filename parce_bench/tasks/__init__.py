@@ -18,6 +18,7 @@ import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from types import FrameType
 
 import numpy as np
 import torch
@@ -161,6 +162,15 @@ def raise_if_interrupted() -> None:
         raise _pending[0]
 
 
+def _dropped_there(frame: FrameType | None) -> bool:
+    """Whether an exception raised in ``frame`` would be printed and dropped by Python (a
+    weakref callback, a ``__del__``): there the signal is only kept, for
+    :func:`raise_if_interrupted`, instead of printing a traceback for nothing."""
+    return frame is not None and (
+        frame.f_code.co_name == "__del__" or frame.f_code.co_filename.endswith("weakref.py")
+    )
+
+
 @contextmanager
 def sigterm_as_interrupt(before: Callable[[], None] | None = None) -> Iterator[None]:
     """While the task runs, SIGTERM raises :class:`Terminated` and Ctrl-C KeyboardInterrupt
@@ -170,16 +180,18 @@ def sigterm_as_interrupt(before: Callable[[], None] | None = None) -> Iterator[N
         yield
         return
 
-    def terminated(signum: int, frame: object) -> None:
+    def terminated(signum: int, frame: FrameType | None) -> None:
         if before is not None:
             signal.signal(signal.SIGTERM, signal.SIG_IGN)  # a second SIGTERM meanwhile
             before()
         _pending.append(Terminated())
-        raise _pending[-1]
+        if not _dropped_there(frame):
+            raise _pending[-1]
 
-    def interrupted(signum: int, frame: object) -> None:
+    def interrupted(signum: int, frame: FrameType | None) -> None:
         _pending.append(KeyboardInterrupt())
-        raise _pending[-1]
+        if not _dropped_there(frame):
+            raise _pending[-1]
 
     _pending.clear()
     previous = signal.signal(signal.SIGTERM, terminated)
