@@ -397,7 +397,7 @@ def test_a_signal_in_a_weakref_callback_or_del_is_kept_without_a_traceback():
             frames.append(sys._getframe())
 
     Dying()
-    thing = Dying.__new__(type("Thing", (), {}))
+    thing = type("Thing", (), {})()
     weakref.finalize(thing, lambda: frames.append(sys._getframe(1)))  # called from weakref.py
     del thing
     assert [_dropped_there(frame) for frame in frames] == [True, True]
