@@ -18,56 +18,17 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import site
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from baseline_checkout import baseline_checkout, head_commit
+
 JOB = ["estimator=parce", "planner=trajectory_both"]
 DEFAULT_ARGS = ["profile=quick"]
 STAGES = ("data", "train", "evaluate", "navigate")
-
-
-def baseline_python(commit: str, folder: Path) -> Path:
-    """A Python that imports parce_bench from ``commit``: a worktree of it, installed
-    editable into a virtual environment that sees this environment's packages."""
-    tree, venv = folder / "tree", folder / "venv"
-    subprocess.run(
-        ["git", "-C", str(ROOT), "worktree", "add", "--detach", str(tree), commit],
-        check=True,
-        capture_output=True,
-    )
-    # no pip of its own: its bundled setuptools would shadow the borrowed one
-    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
-    python = venv / "bin" / "python"
-    packages = subprocess.run(
-        [str(python), "-c", "import site; print(site.getsitepackages()[0])"],
-        check=True,
-        capture_output=True,
-        text=True,
-    ).stdout.strip()
-    # this environment's torch, pybullet, hydra...: nothing is downloaded or built again
-    Path(packages, "borrowed.pth").write_text("\n".join(site.getsitepackages()) + "\n")
-    subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "pip",
-            "--python",
-            str(python),
-            "install",
-            "-q",
-            "--no-deps",
-            "--no-build-isolation",
-            "-e",
-            str(tree),
-        ],
-        check=True,
-    )
-    return python
 
 
 def run_job(python: Path, args: list[str], folder: Path) -> dict:
@@ -97,21 +58,19 @@ def main() -> int:
     options = parser.parse_args()
     workdir = options.workdir or Path(tempfile.mkdtemp(prefix="parce_bench_pipeline_"))
     workdir.mkdir(parents=True, exist_ok=True)
-    head = subprocess.run(
-        ["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True
-    ).stdout.strip()
+    head = head_commit()
     print(f"job: python -m parce_bench {' '.join(JOB + options.args)}")
     print(f"this checkout {head} vs {options.baseline}; {os.cpu_count()} cores; workdir {workdir}")
-    python = baseline_python(options.baseline, workdir / "baseline")
     runs = {}
-    jobs = (
-        ("baseline", python, options.args),
-        ("this", Path(sys.executable), [*options.args, *options.this_args]),
-    )
-    for name, interpreter, args in jobs:
-        (workdir / name).mkdir(exist_ok=True)
-        print(f"running {name}: {' '.join(args)}", flush=True)
-        runs[name] = run_job(interpreter, args, workdir / name)
+    with baseline_checkout(options.baseline, workdir / "baseline") as python:
+        jobs = (
+            ("baseline", python, options.args),
+            ("this", Path(sys.executable), [*options.args, *options.this_args]),
+        )
+        for name, interpreter, args in jobs:
+            (workdir / name).mkdir(exist_ok=True)
+            print(f"running {name}: {' '.join(args)}", flush=True)
+            runs[name] = run_job(interpreter, args, workdir / name)
     print(f"\n| | {options.baseline} | {head} | ratio |\n|---|---|---|---|")
     for key in (*STAGES, "wall", "peak_mib"):
         before, after = runs["baseline"].get(key), runs["this"].get(key)
@@ -120,18 +79,6 @@ def main() -> int:
         unit = "MiB" if key == "peak_mib" else "s"
         label = "peak memory" if key == "peak_mib" else key
         print(f"| {label} ({unit}) | {before:.0f} | {after:.0f} | {after / before:.2f} |")
-    subprocess.run(
-        [
-            "git",
-            "-C",
-            str(ROOT),
-            "worktree",
-            "remove",
-            "--force",
-            str(workdir / "baseline" / "tree"),
-        ],
-        check=False,
-    )
     return 0
 
 

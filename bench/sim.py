@@ -1,6 +1,7 @@
 """Simulator speed: render time per frame, physics real-time factor, dataset images per second.
 
     python bench/sim.py [--frames 40] [--episode-s 90] [--images 120]
+    python bench/sim.py --baseline 27701ba [--sizes 96x128 240x320] [--rounds 3]
 
 Every figure is printed beside a baseline measured in the same run on the same machine (so
 the ratios, not the absolute numbers, carry over between machines):
@@ -9,16 +10,27 @@ the ratios, not the absolute numbers, carry over between machines):
   scene (a flat plane, a Husky and a box) at the same image size;
 * physics: an episode of our env's steps (camera off) vs a Husky on a plane at 240 Hz;
 * dataset: accepted images per second vs raw renders per second of the same worlds.
+
+With ``--baseline COMMIT`` it instead compares the render time per frame of this checkout's
+world with that commit's (``astro1``, shadows on, at each ``--sizes``): each side renders in
+processes of its own (the commit's code from a worktree, see ``baseline_checkout.py``),
+alternating ``--rounds`` times, and the medians of CPU time and wall time per frame are printed
+with the ratio this / baseline. CPU time is the figure to read on a shared machine.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import statistics
+import subprocess
+import sys
 import time
 
 import numpy as np
 import pybullet as p
 import pybullet_data
+from baseline_checkout import baseline_checkout, head_commit
 from pybullet_utils.bullet_client import BulletClient
 
 from parce_bench.camera import CameraModel
@@ -125,12 +137,69 @@ def bench_dataset(images: int, camera: CameraModel) -> None:
     )
 
 
+def render_block(height: int, width: int, frames: int) -> dict[str, float]:
+    """CPU and wall milliseconds per frame of ``astro1`` with shadows, after 3 warm-up frames
+    (only APIs the baseline commits have too: this runs under either side's code)."""
+    env = make_env(
+        "astro1",
+        camera=CameraModel(height=height, width=width),
+        render=RenderConfig(shadows=True),
+    )
+    env.reset(seed=0)
+    for _ in range(3):
+        env.render_camera()
+    cpu, wall = time.process_time(), time.perf_counter()
+    for _ in range(frames):
+        env.render_camera()
+    cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
+    env.close()
+    return {"cpu_ms": 1e3 * cpu / frames, "wall_ms": 1e3 * wall / frames}
+
+
+def compare_render(commit: str, sizes: list[str], frames: int, rounds: int) -> None:
+    """Render time per frame, this checkout against ``commit``, alternating processes."""
+    print(f"render per frame, astro1 with shadows: {head_commit()} vs {commit}, {rounds} rounds")
+    with baseline_checkout(commit) as baseline:
+        sides = {"baseline": str(baseline), "this": sys.executable}
+        print("\n| size | side | CPU ms/frame | wall ms/frame |\n|---|---|---|---|")
+        for size in sizes:
+            height, width = (int(v) for v in size.split("x"))
+            blocks: dict[str, list[dict[str, float]]] = {side: [] for side in sides}
+            for _ in range(rounds):
+                for side, python in sides.items():
+                    command = [python, __file__, "--render-block", str(height), str(width)]
+                    out = subprocess.run(
+                        [*command, str(frames)], check=True, capture_output=True, text=True
+                    )
+                    blocks[side].append(json.loads(out.stdout.strip().splitlines()[-1]))
+            median = {
+                side: {k: statistics.median(b[k] for b in runs) for k in ("cpu_ms", "wall_ms")}
+                for side, runs in blocks.items()
+            }
+            for side in sides:
+                m = median[side]
+                print(f"| {size} | {side} | {m['cpu_ms']:.1f} | {m['wall_ms']:.1f} |")
+            cpu = median["this"]["cpu_ms"] / median["baseline"]["cpu_ms"]
+            wall = median["this"]["wall_ms"] / median["baseline"]["wall_ms"]
+            print(f"| {size} | ratio this / {commit} | ×{cpu:.2f} | ×{wall:.2f} |")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=40)
     parser.add_argument("--episode-s", type=float, default=90.0)
     parser.add_argument("--images", type=int, default=120)
+    parser.add_argument("--baseline", help="compare render time with this commit")
+    parser.add_argument("--sizes", nargs="*", default=["96x128", "240x320"])
+    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--render-block", nargs=3, type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.render_block:
+        print(json.dumps(render_block(*args.render_block)))
+        return
+    if args.baseline:
+        compare_render(args.baseline, args.sizes, args.frames, args.rounds)
+        return
     camera = CameraModel()
     bench_render(camera, args.frames)
     bench_physics(args.episode_s)
