@@ -1,4 +1,5 @@
-"""Plots of an evaluation: score distributions per group, example frames with their maps."""
+"""Plots of an evaluation: score distributions per group, example frames with their maps, the
+classifier's confusion matrix."""
 
 from __future__ import annotations
 
@@ -53,5 +54,28 @@ def plot_examples(
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return path
+
+
+def plot_confusion(matrix: np.ndarray, names: list[str], path: str | Path) -> Path:
+    """The confusion matrix as a heat map, each row normalised to its class's test images."""
+    path = Path(path)
+    rows = matrix / np.maximum(matrix.sum(axis=1, keepdims=True), 1)
+    size = 1.0 + 0.6 * len(names)
+    fig, ax = plt.subplots(figsize=(size + 1.5, size))
+    image = ax.imshow(rows, cmap="Blues", vmin=0, vmax=1)
+    for (i, j), count in np.ndenumerate(matrix):
+        colour = "white" if rows[i, j] > 0.5 else "black"
+        ax.text(j, i, str(count), ha="center", va="center", color=colour, fontsize=8)
+    ax.set_xticks(range(len(names)), names, rotation=45, ha="right")
+    ax.set_yticks(range(len(names)), names)
+    ax.set_xlabel("predicted class")
+    ax.set_ylabel("true class")
+    ax.set_title(f"Classifier on the test split: accuracy {np.trace(matrix) / matrix.sum():.3f}")
+    fig.colorbar(image, ax=ax, label="share of the true class")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
     plt.close(fig)
     return path

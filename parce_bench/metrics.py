@@ -150,3 +150,15 @@ def aupro(
         share = (max_fpr - x[-1]) / (fpr[within] - x[-1])
         x, y = np.r_[x, max_fpr], np.r_[y, y[-1] + share * (pro[within] - y[-1])]
     return float(np.trapezoid(y, x) / max_fpr)
+
+
+def confusion_matrix(labels: np.ndarray, predicted: np.ndarray, classes: int) -> np.ndarray:
+    """``(classes, classes)`` counts: row = true class, column = predicted class."""
+    labels, predicted = np.asarray(labels), np.asarray(predicted)
+    if labels.shape != predicted.shape:
+        raise ValueError(f"labels {labels.shape} and predictions {predicted.shape} differ.")
+    outside = (labels < 0) | (labels >= classes) | (predicted < 0) | (predicted >= classes)
+    if outside.any():
+        raise ValueError(f"class indices must lie in [0, {classes}); some do not.")
+    flat = np.bincount(labels * classes + predicted, minlength=classes * classes)
+    return flat.reshape(classes, classes)

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from parce_bench.metrics import auroc, compare_groups, fpr_at_tpr, ks_distance
+from parce_bench.metrics import auroc, compare_groups, confusion_matrix, fpr_at_tpr, ks_distance
 
 pytestmark = pytest.mark.unit
 
@@ -93,3 +93,14 @@ def test_fpr_at_tpr_on_tied_scores_matches_counting(competent, less):
 def test_fpr_at_tpr_of_identical_groups():
     scores = np.arange(20) / 20
     assert fpr_at_tpr(scores, scores) == pytest.approx(0.95)
+
+
+def test_confusion_matrix_counts_true_rows_against_predicted_columns():
+    labels = np.array([0, 0, 1, 2, 2, 2])
+    predicted = np.array([0, 1, 1, 2, 0, 2])
+    assert confusion_matrix(labels, predicted, 3).tolist() == [[1, 1, 0], [0, 1, 0], [1, 0, 2]]
+    assert confusion_matrix(labels, predicted, 4).shape == (4, 4)  # a class without images
+    with pytest.raises(ValueError, match=r"in \[0, 3\)"):
+        confusion_matrix(np.array([0, 3]), np.array([0, 0]), 3)
+    with pytest.raises(ValueError, match="differ"):
+        confusion_matrix(labels, predicted[:2], 3)

@@ -222,3 +222,10 @@ def test_task_train_prints_accuracy_and_misclassified(tmp_path, models):
     training = results["training"]
     assert 0 < training["misclassified"] < training["test_images"]
     assert 0 < training["test_accuracy"] < 1
+    counts = np.array(training["confusion"]["counts"])
+    assert training["confusion"]["classes"] == models.class_names
+    assert counts.shape == (len(models.class_names),) * 2
+    assert counts.sum() == training["test_images"]
+    assert np.trace(counts) == training["test_images"] - training["misclassified"]
+    assert "confusion (rows: true class, columns: predicted class)" in result.stdout
+    assert (tmp_path / "confusion.png").stat().st_size > 0
