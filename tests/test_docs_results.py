@@ -61,6 +61,21 @@ def test_readme_block_gets_the_pooled_tables(tmp_path):
     assert page.index("Two trainings of a demo.") < page.index("**Overall")
 
 
+def test_the_per_training_table_shows_each_runs_learned_values():
+    runs = []
+    for seed, z in ((0, 1.0), (3, 5.0)):
+        run = _evaluated(seed, 0.8)
+        run["overall"]["learned"] = {"z": z}
+        run["training"] = {"test_accuracy": 0.5 + seed / 10}
+        runs.append({**run, "_folder": f"/runs/s{seed}"})
+    table = _script().per_training_table(runs)
+    rows = [line for line in table.splitlines() if line.startswith("| s")]
+    assert rows == [
+        "| s0 | 0 | 0.500 | 0.800 | z 1 | -- | -- | -- |",
+        "| s3 | 3 | 0.800 | 0.800 | z 5 | -- | -- | -- |",  # a grid edge shows per training
+    ]
+
+
 def test_script_without_runs_leaves_the_readme(tmp_path):
     shutil.copy(ROOT / "README.md", tmp_path / "README.md")
     out = _script().generated(tmp_path)
