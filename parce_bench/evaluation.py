@@ -5,7 +5,9 @@ images (O) form the third group; each pair C–M, C–O, M–O gets KS distance,
 FPR@95TPR from :func:`parce_bench.metrics.compare_groups` (positive = the less competent
 group), each from its own two samples. Regional: all pixels of ID test images vs unfamiliar
 pixels of OOD images, and familiar vs unfamiliar pixels of OOD images, with the simulator's
-exact masks (never the estimator's own segments). Time: seconds per image at batch size 1,
+exact masks (never the estimator's own segments); both regional pairs also get the AUROC of
+the unfamiliar pixels' ground-level band alone (:func:`ground_band`), the part a planner
+projects onto the ground to place an obstacle. Time: seconds per image at batch size 1,
 median, with the torch thread count beside it.
 """
 
@@ -23,7 +25,7 @@ import torch
 from parce_bench.errors import ConfigError
 from parce_bench.imageset import ImageSet
 from parce_bench.interfaces import OverallEstimator, RegionalMapper
-from parce_bench.metrics import aupro, compare_groups
+from parce_bench.metrics import aupro, auroc, compare_groups
 from parce_bench.report.tables import Table
 from parce_bench.training import predict_logits
 
@@ -43,6 +45,31 @@ PAIR_LABELS = {
     "id_vs_unfamiliar": "ID–U",
     "familiar_vs_unfamiliar": "F–U",
 }
+
+
+#: Share of an object's height in the image, counted up from its lowest pixel in each column,
+#: that :func:`ground_band` takes as the object's ground-level part.
+GROUND_BAND_SHARE = 0.25
+
+
+def ground_band(masks: np.ndarray, share: float = GROUND_BAND_SHARE) -> np.ndarray:
+    """The ground-level part of each image's unfamiliar pixels, ``(N, H, W)`` bool.
+
+    In every column, the unfamiliar pixels within ``share`` of the object's height (the
+    rows its pixels span in that image; at least one row) above the column's lowest
+    unfamiliar pixel: where the object stands on the ground, whose image rows a planner
+    projects onto the ground plane to place it. An image with several objects counts
+    their joint height.
+    """
+    masks = np.asarray(masks, dtype=bool)
+    n, h, _ = masks.shape
+    rows_hit = masks.any(axis=2)  # (N, H)
+    top = rows_hit.argmax(axis=1)
+    bottom = h - 1 - rows_hit[:, ::-1].argmax(axis=1)
+    reach = np.maximum(1, np.ceil(share * (bottom - top + 1)))  # rows per image
+    lowest = h - 1 - masks[:, ::-1, :].argmax(axis=1)  # (N, W); masked off below if empty
+    rows = np.arange(h)[None, :, None]
+    return masks & (rows > lowest[:, None, :] - reach[:, None, None])
 
 
 @dataclass
@@ -168,6 +195,10 @@ def evaluate_regional(
             normal=np.concatenate([~no_mask, np.zeros_like(ood.masks)]),
         )
         section["familiar_vs_unfamiliar"]["aupro"] = aupro(-ood_maps, ood.masks)
+        ground = ood_maps[ground_band(ood.masks)]
+        for pair, (normal, _) in REGIONAL_PAIRS.items():
+            if groups[normal].size:
+                section[pair]["ground_auroc"] = auroc(groups[normal], ground)
     return section, groups, ood_maps
 
 

@@ -27,8 +27,8 @@ def _compose(*overrides):
 
 
 def _check_pair(section, n=None, regional=False):
-    # regional pairs add the per-region overlap (AUPRO up to FPR 0.3)
-    extra = {"aupro"} if regional else set()
+    # regional pairs add the per-region overlap (AUPRO up to FPR 0.3) and the ground band's AUROC
+    extra = {"aupro", "ground_auroc"} if regional else set()
     assert set(section) == {"ks", "auroc", "fpr95", "n"} | extra
     for key in ("ks", "auroc", "fpr95", *extra):
         assert 0.0 <= section[key] <= 1.0
@@ -121,9 +121,25 @@ def test_task_evaluate_through_the_command_line(tmp_path, models, quick_dataset,
     for section, expected in (("overall", overall), ("regional", regional)):
         for pair in ("correct_vs_ood", "id_vs_unfamiliar"):
             if pair in expected:
-                for key in set(expected[pair]) & {"ks", "auroc", "fpr95", "aupro"}:
+                for key in set(expected[pair]) & {"ks", "auroc", "fpr95", "aupro", "ground_auroc"}:
                     written = results[section][pair][key]
                     assert written == pytest.approx(expected[pair][key], abs=1e-9), (pair, key)
+
+
+def test_the_ground_band_is_the_lowest_quarter_of_the_object_in_each_column():
+    from parce_bench.evaluation import ground_band
+
+    masks = np.zeros((3, 40, 20), dtype=bool)
+    masks[0, 10:30, 5:10] = True  # 20 rows tall: the band is its lowest 5 rows
+    masks[1, 10:30, 5:10] = True
+    masks[1, 30:34, 7] = True  # a leg reaching lower: 24 rows tall, 6 rows of band
+    band = ground_band(masks)
+    assert np.array_equal(np.flatnonzero(band[0].any(axis=1)), np.arange(25, 30))
+    assert band[0].sum() == 5 * 5 and not (band[0] & ~masks[0]).any()
+    assert np.array_equal(np.flatnonzero(band[1][:, 7]), np.arange(28, 34))  # the leg's column
+    assert np.array_equal(np.flatnonzero(band[1][:, 5]), np.arange(24, 30))  # the others'
+    assert not band[2].any()  # an image without an object has no band
+    assert ground_band(masks, share=1.0)[0].sum() == masks[0].sum()
 
 
 def test_bad_plugin_value_is_a_config_error():

@@ -225,3 +225,18 @@ def test_regional_tables_show_aupro_and_the_novel_sets_get_tables_of_their_own()
     )
     assert cell["ID–U AUPRO"] == 0.4 and cell["F–U AUROC"] == 0.8
     assert not any("AUPRO" in column for column in tables["overall_novel"].columns)
+
+
+def test_the_ground_band_column_shows_where_a_run_has_it():
+    old = {"ks": 0.5, "auroc": 0.8, "fpr95": 0.6, "aupro": 0.4}
+    new = {**old, "ground_auroc": 0.7}
+    runs = [
+        {"regional": {"id_vs_unfamiliar": old}, "config": {"mapper": {"name": "padim"}}},
+        {"regional": {"id_vs_unfamiliar": new}, "config": {"mapper": {"name": "parce"}}},
+    ]
+    table = comparison_tables(runs)["regional"]
+    cells = {row[0]: dict(zip(table.columns, row, strict=True)) for row in table.rows}
+    assert cells["parce"]["ID–U ground AUROC"] == 0.7
+    assert cells["padim"]["ID–U ground AUROC"] is None  # older code: no band measured
+    only_old = comparison_tables(runs[:1])["regional"]
+    assert not any("ground" in column for column in only_old.columns)

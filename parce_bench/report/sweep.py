@@ -117,10 +117,12 @@ def _metric_table(
     columns = [kind.capitalize(), "Time (s)"]
     best = {"Time (s)": "min"}
     metrics = [("ks", "KS", "max"), ("auroc", "AUROC", "max"), ("fpr95", "FPR95", "min")]
-    if any(
-        "aupro" in s.get(pair, {}) for group in grouped.values() for s, _ in group for pair in pairs
-    ):
-        metrics.append(("aupro", "AUPRO", "max"))  # regional sections (MVTec AD's region metric)
+    # regional sections: MVTec AD's region metric, and the AUROC of the unfamiliar pixels'
+    # ground-level band alone (runs of older code lack it; the column shows where any has it)
+    for key, name in (("aupro", "AUPRO"), ("ground_auroc", "ground AUROC")):
+        present = (key in s.get(pair, {}) for g in grouped.values() for s, _ in g for pair in pairs)
+        if any(present):
+            metrics.append((key, name, "max"))
     for pair in pairs:
         for _, metric, direction in metrics:
             column = f"{PAIR_LABELS[pair]} {metric}"
