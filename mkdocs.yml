@@ -72,6 +72,7 @@ nav:
       - Regional mappers: results/regional_mappers.md
       - Planners: results/planners.md
       - Mapper navigation: results/mapper_navigation.md
+      - Held-out trials: results/heldout_trials.md
   - Experiments:
       - Experiments: experiments/index.md
       - The main job on the previous world: experiments/previous_world.md
