@@ -240,3 +240,26 @@ def test_the_ground_band_column_shows_where_a_run_has_it():
     assert cells["padim"]["ID–U ground AUROC"] is None  # older code: no band measured
     only_old = comparison_tables(runs[:1])["regional"]
     assert not any("ground" in column for column in only_old.columns)
+
+
+def test_runs_at_two_image_sizes_get_rows_of_their_own():
+    def run(height, width, auroc, success):
+        profile = {"image_height": height, "image_width": width}
+        config = {"seed": 0, "profile": profile, "estimator": {"name": "parce"}}
+        navigation = {"trajectory_both": {"success_rate": success, "trials": 10}}
+        overall = {"correct_vs_ood": {"auroc": auroc}}
+        return {"config": config, "overall": overall, "navigation": navigation}
+
+    tables = comparison_tables([run(48, 64, 0.9, 0.6), run(96, 128, 0.8, 0.5)])
+    overall = tables["overall"]
+    cells = [dict(zip(overall.columns, row, strict=True)) for row in overall.rows]
+    assert [(c["Images"], c["C–O AUROC"], c["Trainings"]) for c in cells] == [
+        ("48×64", 0.9, 1),
+        ("96×128", 0.8, 1),
+    ]
+    navigation = tables["navigation"]
+    rows = [dict(zip(navigation.columns, row, strict=True)) for row in navigation.rows]
+    assert [(r["Images"], r["Success"]) for r in rows] == [("48×64", 60.0), ("96×128", 50.0)]
+    one_size = comparison_tables([run(96, 128, 0.8, 0.5), run(96, 128, 0.7, 0.4)])
+    assert "Images" not in one_size["overall"].columns
+    assert "Images" not in one_size["navigation"].columns

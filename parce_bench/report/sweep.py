@@ -103,18 +103,32 @@ def _mean(values: list[float]) -> float | None:
     return float(np.mean(values)) if values else None
 
 
+def image_size(config: dict[str, Any]) -> str | None:
+    """A run's image size as "96×128" (from its profile), or None when it has none."""
+    profile = config.get("profile") or {}
+    height, width = profile.get("image_height"), profile.get("image_width")
+    return f"{height}×{width}" if height and width else None
+
+
+def _sizes_differ(configs: list[dict[str, Any]]) -> bool:
+    """Whether the runs of one table were made at more than one image size: then each size
+    gets rows of its own (an "Images" column), since a size is another benchmark."""
+    return len({image_size(config) for config in configs}) > 1
+
+
 def _metric_table(
     runs: list[dict[str, Any]], section: str, kind: str, pairs: dict[str, Any], title: str
 ) -> Table | None:
-    grouped: dict[str, list[tuple[dict[str, Any], str | None]]] = defaultdict(list)
-    for run in runs:
-        if section in run:
-            config = run.get("config", {})
-            label = plugin_label(kind, config.get(kind))
-            grouped[label].append((run[section], training_key(config)))
+    present = [run for run in runs if section in run]
+    by_size = _sizes_differ([run.get("config", {}) for run in present])
+    grouped: dict[tuple[str, str], list[tuple[dict[str, Any], str | None]]] = defaultdict(list)
+    for run in present:
+        config = run.get("config", {})
+        key = (plugin_label(kind, config.get(kind)), image_size(config) if by_size else "")
+        grouped[key].append((run[section], training_key(config)))
     if not grouped:
         return None
-    columns = [kind.capitalize(), "Time (s)"]
+    columns = [kind.capitalize(), *(["Images"] if by_size else []), "Time (s)"]
     best = {"Time (s)": "min"}
     metrics = [("ks", "KS", "max"), ("auroc", "AUROC", "max"), ("fpr95", "FPR95", "min")]
     # regional sections: MVTec AD's region metric, and the AUROC of the unfamiliar pixels'
@@ -130,10 +144,11 @@ def _metric_table(
             best[column] = direction
     columns += ["Trainings", *(f"{PAIR_LABELS[pair]} AUROC range" for pair in pairs), "Learned"]
     rows = []
-    for label, entries in sorted(grouped.items()):
+    for (label, size), entries in sorted(grouped.items()):
         sections = [s for s, _ in entries]
         by_training = _by_training(entries)
-        row: list[Any] = [label, _mean([s.get("seconds_per_image") for s in sections])]
+        row: list[Any] = [label, *([size] if by_size else [])]
+        row.append(_mean([s.get("seconds_per_image") for s in sections]))
         for pair in pairs:
             for key, _, _ in metrics:
                 row.append(_mean([_metric(group, pair, key) for group in by_training]))
@@ -263,8 +278,10 @@ def _across_trainings(
 
 
 def _navigation_table(runs: list[dict[str, Any]], scenario: str | None) -> Table | None:
-    grouped: dict[tuple[str, str, str], list[tuple[dict[str, Any], str | None]]] = defaultdict(list)
-    for run in runs:
+    present = [run for run in runs if run.get("navigation")]
+    by_size = _sizes_differ([run.get("config", {}) for run in present])
+    grouped: dict[tuple[str, ...], list[tuple[dict[str, Any], str | None]]] = defaultdict(list)
+    for run in present:
         for planner, result in run.get("navigation", {}).items():
             if not isinstance(result, dict):
                 continue
@@ -274,13 +291,15 @@ def _navigation_table(runs: list[dict[str, Any]], scenario: str | None) -> Table
             entry = result if scenario is None else result.get("per_scenario", {}).get(scenario)
             if entry:
                 trained = None if consulted_no_competency(result) else training_key(config)
-                grouped[_navigation_key(config, planner, result)].append((entry, trained))
+                size = image_size(config) if by_size else ""
+                grouped[(*_navigation_key(config, planner, result), size)].append((entry, trained))
     if not grouped:
         return None
     columns = [
         "Estimator",
         "Mapper",
         "Planner",
+        *(["Images"] if by_size else []),
         "Success",
         "Timeout",
         "Collision",
@@ -291,15 +310,17 @@ def _navigation_table(runs: list[dict[str, Any]], scenario: str | None) -> Table
         "Success range",
         "Collision range",
     ]
-    best = dict(zip(columns[3:8], NAV_BEST.values(), strict=True))
+    first = 4 if by_size else 3
+    best = dict(zip(columns[first : first + 5], NAV_BEST.values(), strict=True))
     rows = []
-    for (estimator, mapper, planner), pairs in sorted(grouped.items()):
+    for (estimator, mapper, planner, size), pairs in sorted(grouped.items()):
         entries = [entry for entry, _ in pairs]
         rows.append(
             [
                 estimator,
                 mapper,
                 planner,
+                *([size] if by_size else []),
                 *[_percent(_weighted(entries, key), key) for key in NAV_KEYS],
                 sum(_trials(e) for e in entries),
                 *_across_trainings(pairs),
