@@ -67,12 +67,14 @@ def test_the_per_training_table_shows_each_runs_learned_values():
         run = _evaluated(seed, 0.8)
         run["overall"]["learned"] = {"z": z}
         run["training"] = {"test_accuracy": 0.5 + seed / 10}
+        if seed == 3:  # a grid edge shows per training, beside a pipeline's stage times
+            run["stage_seconds"] = {"data": 10, "train": 20, "evaluate": 3, "navigate": 4}
         runs.append({**run, "_folder": f"/runs/s{seed}"})
     table = _script().per_training_table(runs)
     rows = [line for line in table.splitlines() if line.startswith("| s")]
     assert rows == [
-        "| s0 | 0 | 0.500 | 0.800 | z 1 | -- | -- | -- |",
-        "| s3 | 3 | 0.800 | 0.800 | z 5 | -- | -- | -- |",  # a grid edge shows per training
+        "| s0 | 0 | 0.500 | 0.800 | z 1 | -- | -- | -- | -- |",
+        "| s3 | 3 | 0.800 | 0.800 | z 5 | -- | -- | -- | 10 / 20 / 3 / 4 (sum 37) |",
     ]
 
 

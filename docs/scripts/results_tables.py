@@ -27,6 +27,7 @@ import sys
 from pathlib import Path
 
 from parce_bench.report.sweep import NoResultsError, collect_runs, comparison_tables
+from parce_bench.tasks.pipeline import STAGES
 
 ROOT = Path(__file__).resolve().parents[2]
 README = ROOT / "README.md"
@@ -48,6 +49,13 @@ def _learned_text(section: dict) -> str:
 def _pair_auroc(section: dict | None, pair: str) -> str:
     value = ((section or {}).get(pair) or {}).get("auroc")
     return "--" if value is None else f"{value:.3f}"
+
+
+def _stages_text(stages: dict | None) -> str:
+    if not stages:
+        return "--"
+    parts = " / ".join(f"{stages[k]:.0f}" if k in stages else "--" for k in STAGES)
+    return f"{parts} (sum {sum(stages.values()):.0f})"
 
 
 def per_training_table(runs: list[dict]) -> str:
@@ -73,6 +81,7 @@ def per_training_table(runs: list[dict]) -> str:
                 _pair_auroc(run.get("regional"), "id_vs_unfamiliar"),
                 _learned_text(run.get("regional")),
                 outcome,
+                _stages_text(run.get("stage_seconds")),
             ]
         )
     head = [
@@ -84,6 +93,7 @@ def per_training_table(runs: list[dict]) -> str:
         "ID–U AUROC",
         "Regional learned",
         "Success / collision (%)",
+        "Stage wall seconds (data / train / evaluate / navigate)",
     ]
     lines = ["**Per training**", "", "| " + " | ".join(head) + " |"]
     lines.append("|" + "---|" * len(head))
