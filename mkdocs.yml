@@ -73,6 +73,7 @@ nav:
       - Planners: results/planners.md
       - Mapper navigation: results/mapper_navigation.md
       - Held-out trials: results/heldout_trials.md
+      - Image size: results/image_size.md
   - Experiments:
       - Experiments: experiments/index.md
       - The main job on the previous world: experiments/previous_world.md
