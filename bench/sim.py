@@ -156,14 +156,24 @@ def render_block(height: int, width: int, frames: int) -> dict[str, float]:
     return {"cpu_ms": 1e3 * cpu / frames, "wall_ms": 1e3 * wall / frames}
 
 
-def compare_render(commit: str, sizes: list[str], frames: int, rounds: int) -> None:
+def image_size_arg(text: str) -> tuple[int, int]:
+    """``96x128`` → (96, 128), for ``--sizes``."""
+    try:
+        height, width = (int(v) for v in text.split("x"))
+    except ValueError:
+        message = f"give a size as HEIGHTxWIDTH, e.g. 96x128, not {text!r}"
+        raise argparse.ArgumentTypeError(message) from None
+    return height, width
+
+
+def compare_render(commit: str, sizes: list[tuple[int, int]], frames: int, rounds: int) -> None:
     """Render time per frame, this checkout against ``commit``, alternating processes."""
     print(f"render per frame, astro1 with shadows: {head_commit()} vs {commit}, {rounds} rounds")
     with baseline_checkout(commit) as baseline:
         sides = {"baseline": str(baseline), "this": sys.executable}
         print("\n| size | side | CPU ms/frame | wall ms/frame |\n|---|---|---|---|")
-        for size in sizes:
-            height, width = (int(v) for v in size.split("x"))
+        for height, width in sizes:
+            size = f"{height}x{width}"
             blocks: dict[str, list[dict[str, float]]] = {side: [] for side in sides}
             for _ in range(rounds):
                 for side, python in sides.items():
@@ -190,7 +200,7 @@ def main() -> None:
     parser.add_argument("--episode-s", type=float, default=90.0)
     parser.add_argument("--images", type=int, default=120)
     parser.add_argument("--baseline", help="compare render time with this commit")
-    parser.add_argument("--sizes", nargs="*", default=["96x128", "240x320"])
+    parser.add_argument("--sizes", nargs="*", type=image_size_arg, default=[(96, 128), (240, 320)])
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--render-block", nargs=3, type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()

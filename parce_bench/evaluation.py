@@ -62,7 +62,7 @@ def ground_band(masks: np.ndarray, share: float = GROUND_BAND_SHARE) -> np.ndarr
     their joint height.
     """
     masks = np.asarray(masks, dtype=bool)
-    n, h, _ = masks.shape
+    h = masks.shape[1]
     rows_hit = masks.any(axis=2)  # (N, H)
     top = rows_hit.argmax(axis=1)
     bottom = h - 1 - rows_hit[:, ::-1].argmax(axis=1)

@@ -250,16 +250,22 @@ def test_runs_at_two_image_sizes_get_rows_of_their_own():
         overall = {"correct_vs_ood": {"auroc": auroc}}
         return {"config": config, "overall": overall, "navigation": navigation}
 
-    tables = comparison_tables([run(48, 64, 0.9, 0.6), run(96, 128, 0.8, 0.5)])
+    runs = [run(240, 320, 0.7, 0.4), run(48, 64, 0.9, 0.6), run(96, 128, 0.8, 0.5)]
+    tables = comparison_tables(runs)
     overall = tables["overall"]
     cells = [dict(zip(overall.columns, row, strict=True)) for row in overall.rows]
     assert [(c["Images"], c["C–O AUROC"], c["Trainings"]) for c in cells] == [
-        ("48×64", 0.9, 1),
+        ("48×64", 0.9, 1),  # smaller images first, by number
         ("96×128", 0.8, 1),
+        ("240×320", 0.7, 1),
     ]
     navigation = tables["navigation"]
     rows = [dict(zip(navigation.columns, row, strict=True)) for row in navigation.rows]
-    assert [(r["Images"], r["Success"]) for r in rows] == [("48×64", 60.0), ("96×128", 50.0)]
+    assert [(r["Images"], r["Success"]) for r in rows] == [
+        ("48×64", 60.0),
+        ("96×128", 50.0),
+        ("240×320", 40.0),
+    ]
     one_size = comparison_tables([run(96, 128, 0.8, 0.5), run(96, 128, 0.7, 0.4)])
     assert "Images" not in one_size["overall"].columns
     assert "Images" not in one_size["navigation"].columns

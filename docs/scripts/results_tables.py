@@ -43,7 +43,10 @@ def _block(group: str) -> re.Pattern[str]:
 
 def _learned_text(section: dict) -> str:
     values = (section or {}).get("learned") or {}
-    return "; ".join(f"{key} {value:.3g}" for key, value in sorted(values.items())) or "--"
+    numbers = {
+        k: v for k, v in values.items() if isinstance(v, int | float) and not isinstance(v, bool)
+    }
+    return "; ".join(f"{key} {value:.3g}" for key, value in sorted(numbers.items())) or "--"
 
 
 def _pair_auroc(section: dict | None, pair: str) -> str:
@@ -65,12 +68,11 @@ def per_training_table(runs: list[dict]) -> str:
         config = run.get("config") or {}
         training = run.get("training") or {}
         accuracy = training.get("test_accuracy")
-        navigation = run.get("navigation") or {}
-        outcome = "--"
-        if navigation:
-            (entry,) = navigation.values() if len(navigation) == 1 else (None,)
-            if entry:
-                outcome = f"{100 * entry['success_rate']:.0f} / {100 * entry['collision_rate']:.0f}"
+        planners = [v for v in (run.get("navigation") or {}).values() if isinstance(v, dict)]
+        outcome = "--"  # none, or several planners in one run: the navigation tables have them
+        if len(planners) == 1:
+            entry = planners[0]
+            outcome = f"{100 * entry['success_rate']:.0f} / {100 * entry['collision_rate']:.0f}"
         rows.append(
             [
                 Path(run["_folder"]).name,

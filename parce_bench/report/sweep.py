@@ -110,6 +110,11 @@ def image_size(config: dict[str, Any]) -> str | None:
     return f"{height}×{width}" if height and width else None
 
 
+def _by_size(size: str) -> tuple[int, ...]:
+    """Sort key of an :func:`image_size` label: smaller images first ("" when not shown)."""
+    return tuple(int(v) for v in size.split("×")) if size else ()
+
+
 def _sizes_differ(configs: list[dict[str, Any]]) -> bool:
     """Whether the runs of one table were made at more than one image size: then each size
     gets rows of its own (an "Images" column), since a size is another benchmark."""
@@ -134,8 +139,8 @@ def _metric_table(
     # regional sections: MVTec AD's region metric, and the AUROC of the unfamiliar pixels'
     # ground-level band alone (runs of older code lack it; the column shows where any has it)
     for key, name in (("aupro", "AUPRO"), ("ground_auroc", "ground AUROC")):
-        present = (key in s.get(pair, {}) for g in grouped.values() for s, _ in g for pair in pairs)
-        if any(present):
+        found = (key in s.get(pair, {}) for g in grouped.values() for s, _ in g for pair in pairs)
+        if any(found):
             metrics.append((key, name, "max"))
     for pair in pairs:
         for _, metric, direction in metrics:
@@ -144,7 +149,9 @@ def _metric_table(
             best[column] = direction
     columns += ["Trainings", *(f"{PAIR_LABELS[pair]} AUROC range" for pair in pairs), "Learned"]
     rows = []
-    for (label, size), entries in sorted(grouped.items()):
+    for (label, size), entries in sorted(
+        grouped.items(), key=lambda i: (i[0][0], _by_size(i[0][1]))
+    ):
         sections = [s for s, _ in entries]
         by_training = _by_training(entries)
         row: list[Any] = [label, *([size] if by_size else [])]
@@ -313,7 +320,8 @@ def _navigation_table(runs: list[dict[str, Any]], scenario: str | None) -> Table
     first = 4 if by_size else 3
     best = dict(zip(columns[first : first + 5], NAV_BEST.values(), strict=True))
     rows = []
-    for (estimator, mapper, planner, size), pairs in sorted(grouped.items()):
+    order = sorted(grouped.items(), key=lambda item: (item[0][:3], _by_size(item[0][3])))
+    for (estimator, mapper, planner, size), pairs in order:
         entries = [entry for entry, _ in pairs]
         rows.append(
             [
