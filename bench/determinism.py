@@ -10,6 +10,12 @@ keys that differ, timing aside: none expected). The third run changes only how t
 its kernels' work, which changes the order of floating-point sums as another CPU's kernels
 do; its differences from the first run are printed per metric, as a stand-in for the spread
 across machines (which one machine cannot measure).
+
+    python bench/determinism.py --baseline 9c8c2b7     # does this checkout change results?
+
+With ``--baseline COMMIT`` it instead runs the job once at that commit and once here (each
+on a fresh cache, one training thread) and lists every value that differs: none when a
+change leaves the CPU's results as they were.
 """
 
 from __future__ import annotations
@@ -22,14 +28,16 @@ import sys
 import tempfile
 from pathlib import Path
 
+from baseline_checkout import baseline_checkout, head_commit
+
 from parce_bench.chaos import differences
 
 DEFAULT_ARGS = ["profile=quick", "estimator=parce", "mapper=parce", "torch_threads=1"]
 
 
-def _run(args: list[str], folder: Path) -> dict:
+def _run(args: list[str], folder: Path, python: str | Path = sys.executable) -> dict:
     env = {**os.environ, "PARCE_BENCH_CACHE": str(folder / "cache")}
-    command = [sys.executable, "-m", "parce_bench", "task=evaluate", *args]
+    command = [str(python), "-m", "parce_bench", "task=evaluate", *args]
     command.append(f"hydra.run.dir={folder / 'run'}")
     result = subprocess.run(command, env=env, capture_output=True, text=True)
     if result.returncode != 0:
@@ -43,13 +51,29 @@ def _value(results: dict, path: str):
     return results
 
 
+def _against_baseline(commit: str, args: list[str], workdir: Path) -> int:
+    """The job at ``commit`` and here; prints the values that differ (timing aside)."""
+    args = [*args, "profile.training_threads=1"]
+    with baseline_checkout(commit, workdir / "checkout") as python:
+        print(f"run at {commit}: fresh cache", flush=True)
+        before = _run(args, workdir / "baseline", python)
+    print(f"run at {head_commit()} (this checkout, with its uncommitted changes): fresh cache")
+    after = _run(args, workdir / "here")
+    moved = [d for d in differences(before, after) if not d.startswith("config")]
+    print(f"{commit} vs this checkout: {len(moved)} values differ {moved[:10]}")
+    return 1 if moved else 0
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--args", nargs="*", default=DEFAULT_ARGS, help="the job's overrides")
     parser.add_argument("--workdir", type=Path, help="default: a new temporary folder")
+    parser.add_argument("--baseline", help="compare with this commit instead (same job)")
     options = parser.parse_args()
     workdir = options.workdir or Path(tempfile.mkdtemp(prefix="parce_bench_determinism_"))
     print(f"job: python -m parce_bench task=evaluate {' '.join(options.args)}\nworkdir: {workdir}")
+    if options.baseline:
+        return _against_baseline(options.baseline, options.args, workdir)
     runs = {}
     for name, threads in (("first", 1), ("again", 1), ("two_threads", 2)):
         print(f"run {name}: profile.training_threads={threads}, fresh cache", flush=True)

@@ -71,15 +71,21 @@ def main() -> int:
             (workdir / name).mkdir(exist_ok=True)
             print(f"running {name}: {' '.join(args)}", flush=True)
             runs[name] = run_job(interpreter, args, workdir / name)
-    print(f"\n| | {options.baseline} | {head} | ratio |\n|---|---|---|---|")
+    print_ratios(runs["baseline"], runs["this"], options.baseline, head)
+    return 0
+
+
+def print_ratios(before: dict, after: dict, before_name: str, after_name: str) -> None:
+    """A markdown table of two :func:`run_job` results: stage seconds, wall, peak memory and
+    the ratios ``after / before``."""
+    print(f"\n| | {before_name} | {after_name} | ratio |\n|---|---|---|---|")
     for key in (*STAGES, "wall", "peak_mib"):
-        before, after = runs["baseline"].get(key), runs["this"].get(key)
-        if before is None or after is None:
+        first, second = before.get(key), after.get(key)
+        if first is None or second is None:
             continue
         unit = "MiB" if key == "peak_mib" else "s"
         label = "peak memory" if key == "peak_mib" else key
-        print(f"| {label} ({unit}) | {before:.0f} | {after:.0f} | {after / before:.2f} |")
-    return 0
+        print(f"| {label} ({unit}) | {first:.0f} | {second:.0f} | {second / first:.2f} |")
 
 
 if __name__ == "__main__":

@@ -18,6 +18,7 @@ import torch.nn.functional as F
 from torch import nn
 from tqdm.auto import tqdm
 
+from parce_bench.device import device_of
 from parce_bench.images import to_tensor
 
 #: Images per forward pass when a fit only reads features (no gradients).
@@ -53,13 +54,17 @@ def to_image(score: torch.Tensor, size: tuple[int, int], blur_sigma: float = 0.0
 
 
 def image_batches(
-    images: np.ndarray, batch_size: int, rng: np.random.Generator | None
+    images: np.ndarray,
+    batch_size: int,
+    rng: np.random.Generator | None,
+    device: torch.device | str = "cpu",
 ) -> Iterator[tuple[np.ndarray, torch.Tensor]]:
-    """Minibatches ``(indices, float tensor)`` of uint8 images, shuffled when ``rng`` is given."""
+    """Minibatches ``(indices, float tensor on device)`` of uint8 images, shuffled when
+    ``rng`` is given."""
     order = np.arange(len(images)) if rng is None else rng.permutation(len(images))
     for start in range(0, len(order), batch_size):
         index = order[start : start + batch_size]
-        yield index, to_tensor(images[index])
+        yield index, to_tensor(images[index]).to(device)
 
 
 def train_network(
@@ -79,7 +84,7 @@ def train_network(
     few hundred frames they would leave a network near its initialisation).
     ``loss_fn(batch, indices, rng)`` returns the loss of one minibatch; a last batch smaller
     than ``min_batch`` is skipped (batch norm needs two). Returns the mean training loss of
-    each epoch and leaves ``net`` in eval mode.
+    each epoch and leaves ``net`` in eval mode. The batches go to the device ``net`` is on.
 
     Deterministic on one thread: the shuffle and every random draw of ``loss_fn`` come from
     ``rng``, and the caller seeds torch (initialisation) inside :func:`seeded`.
@@ -94,7 +99,7 @@ def train_network(
     for _ in bar:
         net.train()
         total, count = 0.0, 0
-        for index, batch in image_batches(images, batch_size, rng):
+        for index, batch in image_batches(images, batch_size, rng, device_of(net)):
             if len(index) < min_batch:
                 continue
             optimizer.zero_grad()
@@ -122,10 +127,13 @@ def seeded(seed: int) -> Iterator[None]:
         yield
 
 
-def load_network(net: nn.Module, weights: dict[str, torch.Tensor]) -> nn.Module:
-    """``net`` with ``weights`` (a state dict as :meth:`Plugin.get_state` saved it), in eval."""
+def load_network(
+    net: nn.Module, weights: dict[str, torch.Tensor], device: torch.device | str = "cpu"
+) -> nn.Module:
+    """``net`` with ``weights`` (a state dict as :meth:`Plugin.get_state` saved it), on
+    ``device``, in eval."""
     net.load_state_dict(weights)
-    return net.eval()
+    return net.to(device).eval()
 
 
 def network_state(net: nn.Module) -> dict[str, torch.Tensor]:

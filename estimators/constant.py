@@ -26,7 +26,7 @@ class ConstantCompetency(OverallEstimator):
     requires_fit: ClassVar[bool] = False
 
     def _score(self, x: torch.Tensor) -> torch.Tensor:
-        return torch.full((x.shape[0],), self.params.value, dtype=torch.float64)
+        return torch.full((x.shape[0],), self.params.value, dtype=torch.float64, device=x.device)
 
 
 class ConstantMap(RegionalMapper):
@@ -38,5 +38,8 @@ class ConstantMap(RegionalMapper):
 
     def _map(self, x: torch.Tensor) -> torch.Tensor:
         return torch.full(
-            (x.shape[0], x.shape[2], x.shape[3]), self.params.value, dtype=torch.float64
+            (x.shape[0], x.shape[2], x.shape[3]),
+            self.params.value,
+            dtype=torch.float64,
+            device=x.device,
         )

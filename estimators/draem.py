@@ -175,7 +175,7 @@ class Discriminator(nn.Module):
 def ssim(a: torch.Tensor, b: torch.Tensor, window: int = 11, sigma: float = 1.5) -> torch.Tensor:
     """Mean structural similarity of two image batches in [0, 1] (Gaussian window, as the
     paper's SSIM loss)."""
-    coords = torch.arange(window, dtype=a.dtype) - window // 2
+    coords = torch.arange(window, dtype=a.dtype, device=a.device) - window // 2
     g = torch.exp(-(coords**2) / (2 * sigma**2))
     g = (g / g.sum())[:, None] * (g / g.sum())[None, :]
     kernel = g.expand(a.shape[1], 1, window, window).contiguous()
@@ -239,8 +239,8 @@ class DraemMap(RegionalMapper):
         p = self.params
         size = tuple(train.images.shape[1:3])
         with seeded(p.seed):
-            reconstructive = Autoencoder(size)
-            discriminative = Discriminator(p.base_channels)
+            reconstructive = Autoencoder(size).to(self.device)
+            discriminative = Discriminator(p.base_channels).to(self.device)
         if p.init == "autoencoder":
             if models.autoencoder is None:
                 raise ValueError(
@@ -252,15 +252,17 @@ class DraemMap(RegionalMapper):
         optimizer = torch.optim.Adam(both.parameters(), lr=p.learning_rate)
 
         def loss(batch: torch.Tensor, index: np.ndarray, rng: np.random.Generator):
-            clean = batch.permute(0, 2, 3, 1).numpy()
+            # the synthetic anomalies are drawn in numpy, on the CPU
+            clean = batch.permute(0, 2, 3, 1).cpu().numpy()
             augmented, masks = synthetic_anomalies(clean, p.texture_source, rng)
             augmented = torch.from_numpy(augmented).permute(0, 3, 1, 2).contiguous()
+            augmented, masks = augmented.to(batch.device), torch.from_numpy(masks).to(batch.device)
             reconstruction = reconstructive(augmented)
             reconstruction_loss = F.mse_loss(reconstruction, batch) + (
                 1 - ssim(reconstruction, batch)
             )
             logits = discriminative(augmented, reconstruction)
-            return reconstruction_loss + focal_loss(logits, torch.from_numpy(masks))
+            return reconstruction_loss + focal_loss(logits, masks)
 
         self.history_ = train_network(
             both,
@@ -284,9 +286,11 @@ class DraemMap(RegionalMapper):
     def set_state(self, state: dict) -> None:
         state = dict(state)
         size = tuple(int(v) for v in state["image_size_"])
-        self.reconstructive_ = load_network(Autoencoder(size), state.pop("reconstructive_"))
+        self.reconstructive_ = load_network(
+            Autoencoder(size), state.pop("reconstructive_"), self.device
+        )
         self.discriminative_ = load_network(
-            Discriminator(self.params.base_channels), state.pop("discriminative_")
+            Discriminator(self.params.base_channels), state.pop("discriminative_"), self.device
         )
         super().set_state(state)
 

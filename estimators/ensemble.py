@@ -47,6 +47,7 @@ class EnsembleEstimator(OverallEstimator):
                 train,
                 holdout,
                 TrainConfig(p.epochs, p.batch_size, p.patience, seed=p.seed + m),
+                self.device,
             ).state_dict()
             for m in range(p.members - 1)
         ]
@@ -58,7 +59,7 @@ class EnsembleEstimator(OverallEstimator):
         for state in self.member_states_:
             member = Classifier(len(self.models_.class_names), size)
             member.load_state_dict(state)
-            self._members.append(member.eval())
+            self._members.append(member.to(self.device).eval())
 
     def set_state(self, state: dict) -> None:
         super().set_state(state)

@@ -81,7 +81,7 @@ class Flow(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Per-position log-likelihood ``(B, h, w)`` under the flow."""
-        log_det = torch.zeros(x.shape[0], *x.shape[2:], dtype=x.dtype)
+        log_det = x.new_zeros(x.shape[0], *x.shape[2:])
         for block in self.blocks:
             x, step = block(x)
             log_det = log_det + step
@@ -155,10 +155,13 @@ class FastflowMap(RegionalMapper):
     def _fit(self, models: PerceptionModels, train: ImageSet, holdout: ImageSet) -> None:
         p = self.params
         # per-channel mean and standard deviation of each chosen map over the training set
-        sums = [torch.zeros(LAYER_CHANNELS[layer], dtype=torch.float64) for layer in self._layers]
+        sums = [
+            torch.zeros(LAYER_CHANNELS[layer], dtype=torch.float64, device=self.device)
+            for layer in self._layers
+        ]
         squares = [torch.zeros_like(s) for s in sums]
         count = [0] * len(sums)
-        for _, batch in image_batches(train.images, FEATURE_BATCH, None):
+        for _, batch in image_batches(train.images, FEATURE_BATCH, None, self.device):
             maps = feature_pyramid(models.classifier, batch)
             for i, layer in enumerate(self._layers):
                 values = maps[layer - 1].double().transpose(0, 1).flatten(1)
@@ -172,7 +175,7 @@ class FastflowMap(RegionalMapper):
             for s, q, n in zip(sums, squares, count, strict=True)
         ]
         with seeded(p.seed):
-            flows = self._build()
+            flows = self._build().to(self.device)
         optimizer = torch.optim.Adam(flows.parameters(), lr=p.learning_rate, weight_decay=1e-5)
 
         def loss(batch: torch.Tensor, index: np.ndarray, rng: np.random.Generator):
@@ -197,7 +200,7 @@ class FastflowMap(RegionalMapper):
         state = dict(state)
         weights = state.pop("flows_")
         super().set_state(state)
-        self.flows_ = load_network(self._build(), weights)
+        self.flows_ = load_network(self._build(), weights, self.device)
 
     def _map(self, x: torch.Tensor) -> torch.Tensor:
         return per_frame(self._map_frames, x)

@@ -72,7 +72,7 @@ class KdeMap(RegionalMapper):
         pool = torch.cat(
             [
                 self._patches(batch).permute(0, 2, 3, 1).flatten(0, 2)
-                for _, batch in image_batches(train.images, FEATURE_BATCH, None)
+                for _, batch in image_batches(train.images, FEATURE_BATCH, None, self.device)
             ]
         ).double()
         if p.components > pool.shape[1]:
@@ -80,7 +80,8 @@ class KdeMap(RegionalMapper):
                 f"kde components={p.components} exceeds the {pool.shape[1]} feature channels."
             )
         if len(pool) > p.samples:
-            pool = pool[torch.from_numpy(np.sort(rng.choice(len(pool), p.samples, replace=False)))]
+            drawn = np.sort(rng.choice(len(pool), p.samples, replace=False))
+            pool = pool[torch.from_numpy(drawn).to(pool.device)]
         mean = pool.mean(dim=0)
         # PCA by the eigenvectors of the covariance (float64: small eigenvalues stay exact)
         eigenvalues, eigenvectors = torch.linalg.eigh(torch.cov((pool - mean).T))

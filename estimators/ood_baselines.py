@@ -28,7 +28,6 @@ from typing import TYPE_CHECKING, ClassVar
 
 import torch
 
-from parce_bench.images import to_tensor
 from parce_bench.imageset import ImageSet
 from parce_bench.interfaces import OverallEstimator, PerceptionModels
 from parce_bench.params import bounded
@@ -74,6 +73,9 @@ class PytorchOODEstimator(OverallEstimator):
     precise: ClassVar[bool] = False
     #: Whether the detector keeps statistics per class (then every class must be in its split).
     per_class: ClassVar[bool] = False
+    #: Whether the detector is fitted on CPU tensors whatever the device (its index is a
+    #: numpy library's).
+    fits_on_cpu: ClassVar[bool] = False
 
     @abstractmethod
     def make_detector(self, models: PerceptionModels) -> Detector:
@@ -106,20 +108,21 @@ class PytorchOODEstimator(OverallEstimator):
             with torch.no_grad():
                 self.fit_inputs_ = torch.cat(
                     [
-                        self._represent(to_tensor(split.images[start : start + FIT_BATCH]))
+                        self._represent(self._tensor(split.images[start : start + FIT_BATCH]))
                         for start in range(0, len(split), FIT_BATCH)
                     ]
                 )
-            self.fit_labels_ = torch.from_numpy(split.labels)
+            self.fit_labels_ = torch.from_numpy(split.labels).to(self.device)
         self._build()
 
     def _build(self) -> None:
         # a private attribute (no trailing _): rebuilt from the saved state, never saved itself
         self._detector = self.make_detector(self.models_)
         if self.fit_inputs_ is not None and self._detector.requires_fit:
-            getattr(self._detector, f"fit_{self.api or self.inputs}")(
-                self.fit_inputs_, self.fit_labels_
-            )
+            inputs, labels = self.fit_inputs_, self.fit_labels_
+            if self.fits_on_cpu:
+                inputs, labels = inputs.cpu(), labels.cpu()
+            getattr(self._detector, f"fit_{self.api or self.inputs}")(inputs, labels)
 
     def set_state(self, state: dict) -> None:
         super().set_state(state)
@@ -243,6 +246,7 @@ class KNNEstimator(PytorchOODEstimator):
 
     Params = KNNParams
     inputs: ClassVar[str] = "features"
+    fits_on_cpu: ClassVar[bool] = True  # pytorch-ood's k-NN index is scikit-learn's
 
     def make_detector(self, models: PerceptionModels) -> Detector:
         return _detectors().KNN(None, k=self.params.k)

@@ -16,7 +16,6 @@ import torch
 import torch.nn.functional as F
 
 from parce_bench.estimators._regional import to_image
-from parce_bench.images import to_tensor
 from parce_bench.imageset import ImageSet
 from parce_bench.interfaces import PerceptionModels, RegionalMapper
 from parce_bench.params import bounded
@@ -55,10 +54,11 @@ class PadimMap(RegionalMapper):
         stacked = torch.cat(
             [maps[0]] + [F.interpolate(m, size=size, mode="nearest") for m in maps[1:]], dim=1
         )
-        return stacked[:, torch.from_numpy(self.channels_)]  # (B, d, h, w)
+        (channels,) = self._tensors(self.channels_)
+        return stacked[:, channels]  # (B, d, h, w)
 
     def _fit(self, models: PerceptionModels, train: ImageSet, holdout: ImageSet) -> None:
-        probe = models.classifier.feature_maps(to_tensor(train.images[:1]))
+        probe = models.classifier.feature_maps(self._tensor(train.images[:1]))
         available = sum(m.shape[1] for m in probe)
         if self.params.channels > available:
             raise ValueError(
@@ -69,13 +69,11 @@ class PadimMap(RegionalMapper):
         total, outer, count = None, None, 0
         with torch.no_grad():
             for start in range(0, len(train), FIT_BATCH):
-                emb = self._embed(to_tensor(train.images[start : start + FIT_BATCH]))
+                emb = self._embed(self._tensor(train.images[start : start + FIT_BATCH]))
                 emb = emb.flatten(2).permute(2, 0, 1).double()  # (P, B, d)
                 if total is None:
-                    total, outer = (
-                        torch.zeros(emb.shape[0], emb.shape[2], dtype=torch.float64),
-                        torch.zeros(emb.shape[0], emb.shape[2], emb.shape[2], dtype=torch.float64),
-                    )
+                    total = emb.new_zeros(emb.shape[0], emb.shape[2])
+                    outer = emb.new_zeros(emb.shape[0], emb.shape[2], emb.shape[2])
                 total += emb.sum(dim=1)
                 outer += emb.transpose(1, 2) @ emb
                 count += emb.shape[1]
@@ -83,16 +81,16 @@ class PadimMap(RegionalMapper):
             raise ValueError("padim needs at least 2 training images.")
         mean = total / count
         cov = (outer - count * mean.unsqueeze(2) * mean.unsqueeze(1)) / (count - 1)
-        cov += self.params.regularization * torch.eye(cov.shape[1], dtype=torch.float64)
-        self.mean_ = mean.float().numpy()
-        self.precision_ = torch.linalg.inv(cov).float().numpy()
+        identity = torch.eye(cov.shape[1], dtype=cov.dtype, device=cov.device)
+        cov += self.params.regularization * identity
+        self.mean_ = mean.float().cpu().numpy()
+        self.precision_ = torch.linalg.inv(cov).float().cpu().numpy()
 
     def _map(self, x: torch.Tensor) -> torch.Tensor:
         emb = self._embed(x)
         h, w = emb.shape[-2:]
-        diff = emb.flatten(2).permute(2, 0, 1) - torch.from_numpy(self.mean_).unsqueeze(
-            1
-        )  # (P, B, d)
-        squared = ((diff @ torch.from_numpy(self.precision_)) * diff).sum(dim=2).clamp(min=0)
+        mean, precision = self._tensors(self.mean_, self.precision_)
+        diff = emb.flatten(2).permute(2, 0, 1) - mean.unsqueeze(1)  # (P, B, d)
+        squared = ((diff @ precision) * diff).sum(dim=2).clamp(min=0)
         distance = squared.sqrt().T.reshape(-1, 1, h, w)
         return -to_image(distance, tuple(x.shape[-2:]), self.params.blur_sigma)

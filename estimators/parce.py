@@ -28,7 +28,6 @@ from typing import ClassVar
 import numpy as np
 import torch
 
-from parce_bench.images import to_tensor
 from parce_bench.imageset import ImageSet
 from parce_bench.interfaces import OverallEstimator, PerceptionModels, RegionalMapper
 from parce_bench.params import bounded, one_of
@@ -127,18 +126,18 @@ class ParceOverall(OverallEstimator):
         losses, probs = [], []
         with torch.no_grad():
             for start in range(0, len(holdout), FIT_BATCH):
-                x = to_tensor(holdout.images[start : start + FIT_BATCH])
+                x = self._tensor(holdout.images[start : start + FIT_BATCH])
                 loss, prob = self._losses_and_probs(x)
                 losses.append(loss)
                 probs.append(prob)
         losses_t, probs_t = torch.cat(losses), torch.cat(probs)
         self.mu_, self.sigma_ = class_statistics(
-            losses_t.numpy(), holdout.labels, models.class_names or holdout.class_names
+            losses_t.cpu().numpy(), holdout.labels, models.class_names or holdout.class_names
         )
         self.z_ = self.params.z
         if self.params.calibrate_z:
-            accuracy = float((probs_t.argmax(dim=1).numpy() == holdout.labels).mean())
-            mu, sigma = torch.from_numpy(self.mu_), torch.from_numpy(self.sigma_)
+            accuracy = float((probs_t.argmax(dim=1).cpu().numpy() == holdout.labels).mean())
+            mu, sigma = self._tensors(self.mu_, self.sigma_)
             means = [
                 float(parce_competency(losses_t, probs_t, mu, sigma, float(z)).mean())
                 for z in Z_GRID
@@ -177,7 +176,7 @@ class ParceOverall(OverallEstimator):
 
     def _score(self, x: torch.Tensor) -> torch.Tensor:
         losses, probs = self._losses_and_probs(x)
-        mu, sigma = torch.from_numpy(self.mu_), torch.from_numpy(self.sigma_)
+        mu, sigma = self._tensors(self.mu_, self.sigma_)
         return parce_competency(losses, probs, mu, sigma, self.z_)
 
 
@@ -230,11 +229,13 @@ class ParceRegional(RegionalMapper):
         group = colour_segments if self.params.grouping == "colour" else one_per_segment
         frames = []
         for image in x:
-            labels = segment(image.permute(1, 2, 0).numpy(), self._segmenter)
+            # Felzenszwalb runs in numpy, on the CPU; its labels go to the image's device
+            labels = segment(image.permute(1, 2, 0).cpu().numpy(), self._segmenter)
+            labels_t = torch.from_numpy(labels).to(image.device)
             masked, pixel_pass = masked_passes(
-                image, torch.from_numpy(labels), torch.from_numpy(group(labels))
+                image, labels_t, torch.from_numpy(group(labels)).to(image.device)
             )
-            frames.append((image, torch.from_numpy(labels), masked, pixel_pass))
+            frames.append((image, labels_t, masked, pixel_pass))
         # every pass of every frame through the inpainter together, in bounded chunks
         inputs = torch.cat([masked for _, _, masked, _ in frames])
         outputs = torch.cat([inpainter(chunk) for chunk in inputs.split(self.params.pass_batch)])
@@ -253,11 +254,11 @@ class ParceRegional(RegionalMapper):
         losses, labels = [], []
         with torch.no_grad():
             for start in range(0, len(holdout), FIT_BATCH):
-                x = to_tensor(holdout.images[start : start + FIT_BATCH])
+                x = self._tensor(holdout.images[start : start + FIT_BATCH])
                 for i, (segments, segment_loss) in enumerate(self.segment_losses(x)):
                     if smallest is not None:
                         segment_loss = segment_loss[torch.bincount(segments.ravel()) >= smallest]
-                    losses.append(segment_loss.numpy())
+                    losses.append(segment_loss.cpu().numpy())
                     labels.append(np.full(len(segment_loss), holdout.labels[start + i]))
         names = models.class_names or holdout.class_names
         kept = np.concatenate(labels)
@@ -276,12 +277,14 @@ class ParceRegional(RegionalMapper):
             probs = _softmax(self.models_.classifier, x)
         else:
             classes = len(self.mu_)
-            probs = torch.full((len(x), classes), 1.0 / classes, dtype=torch.float64)
-        mu, sigma = torch.from_numpy(self.mu_), torch.from_numpy(self.sigma_)
+            probs = torch.full(
+                (len(x), classes), 1.0 / classes, dtype=torch.float64, device=x.device
+            )
+        mu, sigma = self._tensors(self.mu_, self.sigma_)
         maps = []
         for prob, (labels, losses) in zip(probs, self.segment_losses(x), strict=True):
             scores = parce_probability(
                 losses, prob.expand(len(losses), -1), mu, sigma, self.params.z
             )
             maps.append(scores[labels])
-        return torch.stack(maps).numpy()
+        return torch.stack(maps)

@@ -84,20 +84,21 @@ class PatchcoreMap(RegionalMapper):
         rng = np.random.default_rng(p.seed)
         pool = []
         # draw the pool image batch by image batch: all training patches never sit in memory
-        for _, batch in image_batches(train.images, FEATURE_BATCH, None):
+        for _, batch in image_batches(train.images, FEATURE_BATCH, None, self.device):
             patches = self._patches(batch).permute(0, 2, 3, 1).flatten(0, 2)
             pool.append(patches)
         patches = torch.cat(pool)
         if len(patches) > p.pool_patches:
             drawn = rng.choice(len(patches), p.pool_patches, replace=False)
-            patches = patches[torch.from_numpy(np.sort(drawn))]
+            patches = patches[torch.from_numpy(np.sort(drawn)).to(patches.device)]
         size = max(1, int(round(p.coreset_ratio * len(patches))))
         # Johnson–Lindenstrauss projection: distances roughly kept, the search made cheaper
         generator = torch.Generator().manual_seed(p.seed)
         projection = torch.randn(patches.shape[1], p.projection_dim, generator=generator)
+        projection = projection.to(patches.device)  # drawn on the CPU: the same on any device
         projected = patches @ (projection / np.sqrt(p.projection_dim))
         chosen = greedy_coreset(projected, size, int(rng.integers(len(patches))))
-        self.memory_ = patches[torch.from_numpy(chosen)].contiguous()
+        self.memory_ = patches[torch.from_numpy(chosen).to(patches.device)].contiguous()
 
     def _map(self, x: torch.Tensor) -> torch.Tensor:
         patches = self._patches(x)

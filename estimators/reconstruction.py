@@ -41,4 +41,4 @@ class ReconstructionMap(RegionalMapper):
         if self.params.error_window == 0:
             return -error
         kernel = smoothing_window(self.params.error_window, error.shape[1])
-        return -smooth_map(error.numpy(), kernel, "average", border="inside")
+        return -smooth_map(error.cpu().numpy(), kernel, "average", border="inside")

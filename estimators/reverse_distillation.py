@@ -157,7 +157,7 @@ class ReverseDistillationMap(RegionalMapper):
         if len(train) < 2:
             raise ValueError("reverse_distillation needs at least 2 training images.")
         with seeded(p.seed):
-            student = Student(p.embedding)
+            student = Student(p.embedding).to(self.device)
         optimizer = torch.optim.Adam(student.parameters(), lr=p.learning_rate, betas=(0.5, 0.999))
 
         def loss(batch: torch.Tensor, index: np.ndarray, rng: np.random.Generator):
@@ -181,7 +181,7 @@ class ReverseDistillationMap(RegionalMapper):
     def set_state(self, state: dict) -> None:
         state = dict(state)
         student = Student(self.params.embedding)
-        self.student_ = load_network(student, state.pop("student_"))
+        self.student_ = load_network(student, state.pop("student_"), self.device)
         super().set_state(state)
 
     def _map(self, x: torch.Tensor) -> torch.Tensor:

@@ -89,7 +89,7 @@ class StfpmMap(RegionalMapper):
     def _fit(self, models: PerceptionModels, train: ImageSet, holdout: ImageSet) -> None:
         p = self.params
         with seeded(p.seed):
-            student = Student()
+            student = Student().to(self.device)
         optimizer = torch.optim.Adam(student.parameters(), lr=p.learning_rate)
 
         def loss(batch: torch.Tensor, index: np.ndarray, rng: np.random.Generator):
@@ -111,7 +111,7 @@ class StfpmMap(RegionalMapper):
 
     def set_state(self, state: dict) -> None:
         state = dict(state)
-        self.student_ = load_network(Student(), state.pop("student_"))
+        self.student_ = load_network(Student(), state.pop("student_"), self.device)
         super().set_state(state)
 
     def _map(self, x: torch.Tensor) -> torch.Tensor:

@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Any, ClassVar, Self
 import numpy as np
 import torch
 
+from parce_bench.device import device_of
 from parce_bench.errors import (
     ConfigError,
     CorruptArtifactError,
@@ -71,6 +72,19 @@ class PerceptionModels:
             if net is not None:
                 net.eval()
         return self
+
+    def to(self, device: torch.device | str) -> Self:
+        """Move every network to ``device``; returns ``self``."""
+        for net in (self.classifier, self.autoencoder, self.inpainter):
+            if net is not None:
+                net.to(device)
+        return self
+
+    @property
+    def device(self) -> torch.device:
+        """The device the networks run on (the classifier's): plugins put their inputs and
+        learned tensors there."""
+        return device_of(self.classifier)
 
     def fingerprint(self) -> str:
         """A hash of every network's weights: which trained models a saved fit belongs to."""
@@ -248,6 +262,17 @@ def _encode(value: Any) -> Any:
     )
 
 
+def _to_device(value: Any, device: torch.device) -> Any:
+    """``value`` with every tensor in it (also inside dicts and lists) on ``device``."""
+    if isinstance(value, torch.Tensor):
+        return value.to(device)
+    if isinstance(value, dict):
+        return {key: _to_device(item, device) for key, item in value.items()}
+    if isinstance(value, list):
+        return [_to_device(item, device) for item in value]
+    return value
+
+
 def _decode(value: Any) -> Any:
     if isinstance(value, dict):
         if set(value) == {"__ndarray__"}:
@@ -321,11 +346,31 @@ class _ImagePlugin(Plugin):
     def _fit(self, models: PerceptionModels, train: ImageSet, holdout: ImageSet) -> None:
         """Learn state from data (override; default: nothing to learn)."""
 
+    @property
+    def device(self) -> torch.device:
+        """Where the plugin computes: its models' device (the CPU before a fit)."""
+        models = getattr(self, "models_", None)
+        return models.device if isinstance(models, PerceptionModels) else torch.device("cpu")
+
+    def _tensor(self, images: np.ndarray) -> torch.Tensor:
+        """``images`` (validated) as a float32 ``(B, 3, H, W)`` batch on :attr:`device`."""
+        return to_tensor(images).to(self.device)
+
+    def _tensors(self, *arrays: np.ndarray) -> tuple[torch.Tensor, ...]:
+        """Learned numpy arrays as tensors on :attr:`device` (shared with the arrays on the
+        CPU)."""
+        return tuple(torch.from_numpy(array).to(self.device) for array in arrays)
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Restore the learned state, its tensors moved to :attr:`device` (a saved fit is
+        read onto the CPU, whatever device it was fitted on)."""
+        super().set_state(_to_device(state, self.device))
+
     def _input(self, images: np.ndarray) -> torch.Tensor:
         self._check_fitted()
         models = getattr(self, "models_", None)
         expected = models.image_size if models is not None else None
-        return to_tensor(images, expected or getattr(self, "_fit_size", None))
+        return to_tensor(images, expected or getattr(self, "_fit_size", None)).to(self.device)
 
 
 class OverallEstimator(_ImagePlugin):

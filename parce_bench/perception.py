@@ -113,8 +113,9 @@ def prepare_perception(
     missing = set(SPLITS) - set(splits)
     if missing:
         raise ValueError(f"The dataset lacks split(s) {sorted(missing)}.")
-    models = load_models(run.profile, run.seed, splits, ctx.cache)
-    key = config_hash(models_config(run.profile, run.seed, splits))
+    models = load_models(run.profile, run.seed, splits, ctx.cache, ctx.device)
+    # the fits' key holds the models' (and with it the device: a GPU fit is another fit)
+    key = config_hash(models_config(run.profile, run.seed, splits, ctx.device))
 
     def fitted(choice: PluginConfig | None, needed: bool) -> Any:
         if not needed or choice is None:

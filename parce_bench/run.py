@@ -16,11 +16,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
 
+import torch
 from omegaconf import DictConfig, OmegaConf
 
 from parce_bench.cache import ArtifactCache
 from parce_bench.config import to_dataclass
 from parce_bench.data import LABELLINGS, check_data_options
+from parce_bench.device import DEVICES
 from parce_bench.errors import (
     ConfigError,
     UnknownNameError,
@@ -60,6 +62,9 @@ class RunConfig:
         trials: navigation trials per scenario; None = the profile's ``trials``.
         torch_threads: torch intra-op threads (written beside every timing); None = 2 for a
             single run, 1 per job in a ``-m`` sweep (one job per core).
+        device: where the networks train, fit, score and map: ``auto`` (CUDA when torch
+            finds it, else the CPU), ``cpu`` or ``cuda`` (:mod:`parce_bench.device`). Data
+            loading and the simulator stay on the CPU.
         data_workers: processes that render the simulator's images; None = one per core
             for a single run, 1 per job in a ``-m`` sweep. The images are the same for any
             number (:class:`~parce_bench.sim.dataset.DatasetGenerator`).
@@ -84,6 +89,7 @@ class RunConfig:
     seed: int = bounded(0, ge=0, lt=2**32)
     trials: int | None = bounded(None, ge=1, le=100_000)
     torch_threads: int | None = bounded(None, ge=1, le=4096)
+    device: str = one_of("auto", DEVICES)
     data_workers: int | None = bounded(None, ge=1, le=1024)
     data_dir: str | None = None
     data_labels: str = one_of("simulator", LABELLINGS)
@@ -190,9 +196,11 @@ def load_run_config(cfg: DictConfig | dict[str, Any]) -> RunConfig:
 
 @dataclass
 class RunContext:
-    """What every task gets besides the config: the run folder, the artifact cache and the
-    number of processes that render images (``data_workers``, resolved)."""
+    """What every task gets besides the config: the run folder, the artifact cache, the
+    number of processes that render images (``data_workers``, resolved) and the device the
+    networks run on (``device``, resolved)."""
 
     output_dir: Path
     cache: ArtifactCache
     data_workers: int = 1
+    device: torch.device = dataclasses.field(default_factory=lambda: torch.device("cpu"))

@@ -114,7 +114,8 @@ def masked_passes(
     """
     pixel_pass = groups[labels]
     passes = int(groups.max()) + 1
-    holes = pixel_pass.unsqueeze(0) == torch.arange(passes).view(-1, 1, 1)  # (P, H, W)
+    steps = torch.arange(passes, device=pixel_pass.device)
+    holes = pixel_pass.unsqueeze(0) == steps.view(-1, 1, 1)  # (P, H, W)
     masked = image.unsqueeze(0).expand(passes, -1, -1, -1).clone()
     masked.masked_fill_(holes.unsqueeze(1), 1.0)
     return masked, pixel_pass
@@ -132,6 +133,6 @@ def segment_means(values: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
     """Mean of ``values (H, W)`` over each segment of ``labels (H, W)`` → ``(S,)``."""
     flat = labels.reshape(-1)
     count = int(flat.max()) + 1
-    sums = torch.zeros(count, dtype=values.dtype).scatter_add_(0, flat, values.reshape(-1))
+    sums = values.new_zeros(count).scatter_add_(0, flat, values.reshape(-1))
     sizes = torch.bincount(flat, minlength=count).to(values.dtype)
     return sums / sizes

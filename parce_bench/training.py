@@ -24,6 +24,7 @@ from torch import nn
 from tqdm.auto import tqdm
 
 from parce_bench.cache import ArtifactCache, as_cache, atomic_write_json, code_identity
+from parce_bench.device import device_key, device_of
 from parce_bench.images import to_tensor
 from parce_bench.imageset import ImageSet
 from parce_bench.interfaces import PerceptionModels
@@ -89,10 +90,12 @@ def _fit(
     config: TrainConfig,
     desc: str,
 ) -> nn.Module:
-    """Adam training with early stopping on the holdout loss.
+    """Adam training with early stopping on the holdout loss, on the device ``net`` is on
+    (the batches are moved there).
 
     Returns the best epoch's net (in eval mode) with its per-epoch losses in ``history_``.
     """
+    device = device_of(net)
     optimizer = torch.optim.Adam(net.parameters(), lr=config.learning_rate)
     rng = np.random.default_rng(config.seed)
     best_loss, best_state, stale, history = float("inf"), None, 0, []
@@ -101,6 +104,7 @@ def _fit(
         net.train()
         total, count = 0.0, 0
         for batch in train_batches(rng):
+            batch = tuple(tensor.to(device) for tensor in batch)
             optimizer.zero_grad()
             loss = loss_fn(net, batch)
             loss.backward()
@@ -108,7 +112,10 @@ def _fit(
             total, count = total + loss.item() * len(batch[0]), count + len(batch[0])
         net.eval()
         with torch.no_grad():
-            held = [(float(loss_fn(net, b)), len(b[0])) for b in holdout_batches()]
+            held = [
+                (float(loss_fn(net, tuple(t.to(device) for t in b))), len(b[0]))
+                for b in holdout_batches()
+            ]
         holdout_loss = sum(v * n for v, n in held) / sum(n for _, n in held)
         history.append({"epoch": epoch, "train": total / count, "holdout": holdout_loss})
         bar.set_postfix(train=f"{total / count:.4f}", holdout=f"{holdout_loss:.4f}")
@@ -160,11 +167,14 @@ def _check_trainable(train: ImageSet, holdout: ImageSet) -> None:
             raise ValueError(f"The {name} split holds OOD images (label -1); use ID images only.")
 
 
-def train_classifier(train: ImageSet, holdout: ImageSet, config: TrainConfig) -> Classifier:
-    """Train a :class:`Classifier` on ID images with cross-entropy on its logits."""
+def train_classifier(
+    train: ImageSet, holdout: ImageSet, config: TrainConfig, device: torch.device | None = None
+) -> Classifier:
+    """Train a :class:`Classifier` on ID images with cross-entropy on its logits, on
+    ``device`` (default: the CPU)."""
     _check_trainable(train, holdout)
     torch.manual_seed(config.seed)
-    net = Classifier(len(train.class_names), train.image_size)
+    net = Classifier(len(train.class_names), train.image_size).to(device or "cpu")
 
     def loss(net: nn.Module, batch: Batch) -> torch.Tensor:
         return F.cross_entropy(net(batch[0]), batch[1])
@@ -181,11 +191,14 @@ def train_classifier(train: ImageSet, holdout: ImageSet, config: TrainConfig) ->
     return net
 
 
-def train_autoencoder(train: ImageSet, holdout: ImageSet, config: TrainConfig) -> Autoencoder:
-    """Train an :class:`Autoencoder` (MSE of the reconstruction, input in [0, 1])."""
+def train_autoencoder(
+    train: ImageSet, holdout: ImageSet, config: TrainConfig, device: torch.device | None = None
+) -> Autoencoder:
+    """Train an :class:`Autoencoder` (MSE of the reconstruction, input in [0, 1]), on
+    ``device`` (default: the CPU)."""
     _check_trainable(train, holdout)
     torch.manual_seed(config.seed)
-    net = Autoencoder(train.image_size)
+    net = Autoencoder(train.image_size).to(device or "cpu")
 
     def loss(net: nn.Module, batch: Batch) -> torch.Tensor:
         return F.mse_loss(net(batch[0]), batch[0])
@@ -249,7 +262,8 @@ def train_inpainter(
     segmenter: SegmenterParams,
     free_hole_share: float = 0.5,
 ) -> Autoencoder:
-    """Fine-tune a copy of ``autoencoder`` to fill holes (pixels set to 1.0).
+    """Fine-tune a copy of ``autoencoder`` to fill holes (pixels set to 1.0), on the device
+    ``autoencoder`` is on.
 
     The loss is the squared error over the hole's pixels only — what PaRCE's regional score
     measures (the reference trained on whole-image MSE but scored the hole). Every epoch draws
@@ -299,9 +313,12 @@ def train_inpainter(
 
 # --- helpers used by estimators and evaluation -------------------------------------------
 def predict_logits(classifier: nn.Module, images: np.ndarray) -> torch.Tensor:
-    """Logits of ``images`` in evaluation batches."""
+    """Logits of ``images`` in evaluation batches, on the classifier's device; returned on
+    the CPU."""
+    device = device_of(classifier)
+    batches = _batches((images,), EVAL_BATCH, None)
     with torch.no_grad():
-        return torch.cat([classifier(b[0]) for b in _batches((images,), EVAL_BATCH, None)])
+        return torch.cat([classifier(b[0].to(device)).cpu() for b in batches])
 
 
 def accuracy(classifier: nn.Module, split: ImageSet) -> float:
@@ -346,8 +363,14 @@ MODEL_NETS = ("classifier", "autoencoder", "inpainter")
 MODELS_CODE = ("parce_bench.training", "parce_bench.models", "parce_bench.segmentation")
 
 
-def models_config(profile: ProfileConfig, seed: int, splits: dict[str, ImageSet]) -> dict:
-    """Exactly what determines the trained models (their cache key)."""
+def models_config(
+    profile: ProfileConfig,
+    seed: int,
+    splits: dict[str, ImageSet],
+    device: torch.device | None = None,
+) -> dict:
+    """Exactly what determines the trained models (their cache key), trained on ``device``
+    (default: the CPU)."""
     return {
         "version": MODELS_VERSION,
         "seed": seed,
@@ -356,6 +379,7 @@ def models_config(profile: ProfileConfig, seed: int, splits: dict[str, ImageSet]
         "class_names": list(splits["train"].class_names),
         "data": data_fingerprint(splits["train"], splits["holdout"]),
         "code": code_identity(*MODELS_CODE),
+        **device_key(torch.device(device or "cpu")),
     }
 
 
@@ -364,6 +388,7 @@ def load_models(
     seed: int,
     splits: dict[str, ImageSet],
     cache: ArtifactCache | str | Path | None = None,
+    device: torch.device | str | None = None,
 ) -> PerceptionModels:
     """Classifier, autoencoder and inpainter for ``splits``: trained once, then cached.
 
@@ -373,6 +398,8 @@ def load_models(
         splits: at least ``"train"`` and ``"holdout"`` (ID images).
         cache: where artifacts live, or its folder (default: :class:`ArtifactCache` at its
             default root).
+        device: where the networks train and are returned (default: the CPU); networks
+            trained on a GPU are cached under a key of their own.
     """
     if not isinstance(splits, Mapping):
         raise TypeError(
@@ -384,7 +411,8 @@ def load_models(
         raise KeyError(f"load_models needs splits {sorted(missing)}; got {sorted(splits)}.")
     train, holdout = splits["train"], splits["holdout"]
     profile, cache = as_profile(profile), as_cache(cache)
-    config = models_config(profile, seed, splits)
+    device = torch.device(device or "cpu")
+    config = models_config(profile, seed, splits, device)
     image_size = tuple(train.image_size)
 
     def empty(name: str) -> nn.Module:
@@ -394,11 +422,13 @@ def load_models(
 
     def trainer(name: str) -> Callable[[], nn.Module]:
         if name == "classifier":
-            return lambda: train_classifier(train, holdout, TrainConfig.from_profile(profile, seed))
+            return lambda: train_classifier(
+                train, holdout, TrainConfig.from_profile(profile, seed), device
+            )
         if name == "autoencoder":
             epochs = profile.autoencoder_epochs
             return lambda: train_autoencoder(
-                train, holdout, TrainConfig.from_profile(profile, seed, epochs=epochs)
+                train, holdout, TrainConfig.from_profile(profile, seed, epochs=epochs), device
             )
 
         def inpainter() -> nn.Module:
@@ -434,7 +464,7 @@ def load_models(
         folder = cache.get_or_build(f"model_{name}", {**config, "net": name}, build_net)
         net = empty(name)
         net.load_state_dict(load_state_dict(folder / f"{name}.pt"))
-        nets[name] = net
+        nets[name] = net.to(device)
         report[name] = json.loads((folder / "training.json").read_text())
 
     def build(folder: Path) -> None:  # the set: which networks, their training report

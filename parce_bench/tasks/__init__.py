@@ -25,6 +25,7 @@ import torch
 from omegaconf import DictConfig
 
 from parce_bench.cache import ArtifactCache
+from parce_bench.device import resolve_device
 from parce_bench.errors import USER_ERRORS
 from parce_bench.run import TASKS, RunConfig, RunContext, load_run_config
 from parce_bench.run_folder import RunFolderLock, read_results, update_results
@@ -56,11 +57,13 @@ def seed_everything(seed: int) -> None:
 
 
 def check_run(run: RunConfig) -> None:
-    """The checks that need more than one node: a navigation's thresholds against its
-    estimator and mapper, its sampling bounds against the rover, its dynamics scenario
-    (:func:`parce_bench.navigation.setup.check_navigation`). Every task runs it after
+    """The checks that need more than one node or the machine: a navigation's thresholds
+    against its estimator and mapper, its sampling bounds against the rover, its dynamics
+    scenario (:func:`parce_bench.navigation.setup.check_navigation`), and the device. Every
+    task runs it after
     :func:`~parce_bench.run.load_run_config`, and a ``-m`` sweep runs both on each job's
     config before the first job starts (``parce_bench.app``)."""
+    resolve_device(run.device)  # device=cuda without CUDA: refused before any work starts
     if run.task in ("navigate", "pipeline"):
         from parce_bench.navigation.setup import check_navigation
 
@@ -68,7 +71,8 @@ def check_run(run: RunConfig) -> None:
 
 
 def make_context(run: RunConfig) -> RunContext:
-    """Set torch's threads and the seeds; the run folder, the cache and the render workers."""
+    """Set torch's threads and the seeds; the run folder, the cache, the render workers and
+    the device (a one-line error for ``device=cuda`` without CUDA)."""
     cores = os.cpu_count() or 1
     # sweep jobs run one per core: more threads or workers per job would only oversubscribe
     threads = run.torch_threads
@@ -79,7 +83,12 @@ def make_context(run: RunConfig) -> RunContext:
     workers = run.data_workers
     if workers is None:
         workers = 1 if in_sweep() else cores
-    return RunContext(output_dir=output_dir(), cache=ArtifactCache(), data_workers=workers)
+    return RunContext(
+        output_dir=output_dir(),
+        cache=ArtifactCache(),
+        data_workers=workers,
+        device=resolve_device(run.device),
+    )
 
 
 #: Tasks whose run folder ends with a complete results.json (so a rerun can skip them):
@@ -265,7 +274,8 @@ def _run_result_task(run: RunConfig, ctx: RunContext, started: list[bool]) -> ob
             ctx.output_dir,
         )
     # a rerun into the same folder starts over unless the earlier run completed
-    running: dict[str, object] = {"status": "running", "error": None}
+    # the device as resolved: device=auto says nothing of the machine a result came from
+    running: dict[str, object] = {"status": "running", "error": None, "device": str(ctx.device)}
     if fingerprint is not None:
         running["data_dir_fingerprint"] = fingerprint
     update_results(ctx.output_dir, running, run.composed)

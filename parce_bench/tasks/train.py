@@ -36,7 +36,7 @@ def confusion_text(matrix: np.ndarray, names: list[str]) -> str:
 def run(run: RunConfig, ctx: RunContext) -> dict[str, Any]:
     """Train (or load from the cache) the classifier, autoencoder and inpainter."""
     splits = load_splits_for(run, ctx)
-    models = load_models(run.profile, run.seed, splits, ctx.cache)
+    models = load_models(run.profile, run.seed, splits, ctx.cache, ctx.device)
     test = splits["test"]
     predicted = predict_logits(models.classifier, test.images).argmax(dim=1).numpy()
     matrix = confusion_matrix(test.labels, predicted, len(test.class_names))
