@@ -2,9 +2,10 @@
 
 Training, fitting, scoring and mapping run on the chosen device; data loading, segmentation
 and the simulator stay on the CPU. The rule every plugin follows: a tensor made from a numpy
-array goes to the device of the network that reads it (:func:`device_of`), and whatever
-leaves a plugin (scores, maps, learned state) is brought back to the CPU. On the CPU every
-such move is a no-op, so CPU results do not depend on this module.
+array goes to the device of the network that reads it (:func:`device_of`); scores and maps
+are brought back to the CPU, and a saved fit is read onto the CPU and its tensors moved to
+the device on load. On the CPU every such move is a no-op, so CPU results do not depend on
+this module.
 """
 
 from __future__ import annotations
@@ -46,7 +47,7 @@ def device_of(net: nn.Module) -> torch.device:
 
 
 def device_key(device: torch.device) -> dict[str, str]:
-    """What a cache key adds for results computed on ``device``: nothing on the CPU (CPU
-    keys predate the option, so cached CPU networks and fits stay valid), else its type,
-    since a GPU's float kernels give other weights and scores than the CPU's."""
+    """What a cache key adds for results computed on ``device``: nothing on the CPU (a CPU
+    key has the layout it had before the option), else its type, since a GPU's float
+    kernels give other weights and scores than the CPU's."""
     return {} if device.type == "cpu" else {"device": device.type}

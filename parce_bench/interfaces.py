@@ -352,9 +352,12 @@ class _ImagePlugin(Plugin):
         models = getattr(self, "models_", None)
         return models.device if isinstance(models, PerceptionModels) else torch.device("cpu")
 
-    def _tensor(self, images: np.ndarray) -> torch.Tensor:
-        """``images`` (validated) as a float32 ``(B, 3, H, W)`` batch on :attr:`device`."""
-        return to_tensor(images).to(self.device)
+    def _tensor(
+        self, images: np.ndarray, expected_hw: tuple[int, int] | None = None
+    ) -> torch.Tensor:
+        """``images`` (validated, of size ``expected_hw`` when given) as a float32
+        ``(B, 3, H, W)`` batch on :attr:`device`."""
+        return to_tensor(images, expected_hw).to(self.device)
 
     def _tensors(self, *arrays: np.ndarray) -> tuple[torch.Tensor, ...]:
         """Learned numpy arrays as tensors on :attr:`device` (shared with the arrays on the
@@ -370,7 +373,7 @@ class _ImagePlugin(Plugin):
         self._check_fitted()
         models = getattr(self, "models_", None)
         expected = models.image_size if models is not None else None
-        return to_tensor(images, expected or getattr(self, "_fit_size", None)).to(self.device)
+        return self._tensor(images, expected or getattr(self, "_fit_size", None))
 
 
 class OverallEstimator(_ImagePlugin):

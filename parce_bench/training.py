@@ -104,7 +104,7 @@ def _fit(
         net.train()
         total, count = 0.0, 0
         for batch in train_batches(rng):
-            batch = tuple(tensor.to(device) for tensor in batch)
+            batch = _on(batch, device)
             optimizer.zero_grad()
             loss = loss_fn(net, batch)
             loss.backward()
@@ -112,10 +112,7 @@ def _fit(
             total, count = total + loss.item() * len(batch[0]), count + len(batch[0])
         net.eval()
         with torch.no_grad():
-            held = [
-                (float(loss_fn(net, tuple(t.to(device) for t in b))), len(b[0]))
-                for b in holdout_batches()
-            ]
+            held = [(float(loss_fn(net, _on(b, device))), len(b[0])) for b in holdout_batches()]
         holdout_loss = sum(v * n for v, n in held) / sum(n for _, n in held)
         history.append({"epoch": epoch, "train": total / count, "holdout": holdout_loss})
         bar.set_postfix(train=f"{total / count:.4f}", holdout=f"{holdout_loss:.4f}")
@@ -128,6 +125,11 @@ def _fit(
     net.load_state_dict(best_state)
     net.history_ = history
     return net.eval()
+
+
+def _on(batch: Batch, device: torch.device) -> Batch:
+    """``batch`` with every tensor on ``device``."""
+    return tuple(tensor.to(device) for tensor in batch)
 
 
 def _batches(

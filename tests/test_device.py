@@ -43,9 +43,9 @@ def test_an_unknown_device_name_lists_the_choices():
     assert DEVICES == ("auto", "cpu", "cuda")
 
 
-def test_cpu_cache_keys_are_those_from_before_the_option():
-    # networks and fits cached on the CPU before the option keep their keys; a GPU's
-    # results (other float kernels) get keys of their own
+def test_cpu_cache_keys_have_no_device_entry():
+    # a CPU key keeps its layout of before the option; a GPU's results (other float
+    # kernels) get keys of their own
     assert device_key(torch.device("cpu")) == {}
     assert device_key(torch.device("cuda")) == {"device": "cuda"}
     splits = {
