@@ -25,6 +25,15 @@ else:
     atexit.register(shutil.rmtree, os.environ[SESSION_CACHE], ignore_errors=True)
 
 
+def pytest_configure(config):
+    """Each xdist worker runs torch on one thread: the workers share the cores (one each), and
+    two-thread workers on a two-core machine would oversubscribe it."""
+    if "PYTEST_XDIST_WORKER" in os.environ:
+        import torch
+
+        torch.set_num_threads(1)
+
+
 #: Fixtures that render the quick dataset or train the quick models: a test that uses one is
 #: slow (the first use in a worker builds them).
 BUILDING_FIXTURES = {"quick_dataset", "models"}

@@ -61,6 +61,7 @@ def test_same_command_twice_gives_identical_numbers(tmp_path, models):
         "estimator=parce",
         "mapper=parce",
         "planner=trajectory_both",
+        "torch_threads=1",  # the other xdist worker has the second core
         *QUICK_NAV,
     ]
     outcomes = []
