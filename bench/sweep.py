@@ -2,6 +2,7 @@
 
     python bench/sweep.py                        # 4 planners × astro1 × 2 trials, quick profile
     python bench/sweep.py --sweep planner=baseline,trajectory_both --args profile=quick trials=5
+    python bench/sweep.py --paper --cache ~/.cache/parce_bench --no-warm-up --workers 2
 
 First runs the sweep once in a fresh cache, which builds what the jobs need (the dataset,
 the networks, the fits, the dynamics fit), so that the two timed sweeps time the jobs
@@ -9,12 +10,19 @@ themselves and not a build one of them pays for. Then runs the sweep with
 ``hydra.launcher.n_jobs=1`` and with ``n_jobs=<cores>`` (each into a folder of its own, on
 that warm cache) and prints both wall times and the speed-up. Each job gets one torch
 thread either way (the sweep default), so the ratio shows how well jobs run side by side.
+
+``--paper`` times the paper's benchmark: the six planners × the five scenarios, one job each,
+10 trials per job on the default profile (300 trials). ``--cache`` runs on an existing cache
+instead of a fresh one (with ``--no-warm-up`` when it already holds what the jobs need), and
+``--workers`` chooses which launcher sizes are timed; ``--repeats N`` times each size N times,
+alternating, and divides the medians (the machine's speed drifts over minutes).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -23,8 +31,12 @@ from pathlib import Path
 
 from baseline_checkout import head_commit
 
+from parce_bench.registry import planners
+from parce_bench.sim.scenarios import scenario_names
+
 DEFAULT_SWEEP = ["planner=baseline,turning_overall,trajectory_regional,trajectory_both"]
 DEFAULT_ARGS = ["task=navigate", "profile=quick", "scenario=astro1", "trials=2", "torch_threads=1"]
+PAPER_ARGS = ["task=navigate", "estimator=parce", "mapper=parce", "trials=10"]
 
 
 def parce_bench(args: list[str], env: dict[str, str], log: Path) -> float:
@@ -43,26 +55,62 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--sweep", nargs="*", default=DEFAULT_SWEEP, help="the swept overrides")
     parser.add_argument("--args", nargs="*", default=DEFAULT_ARGS, help="fixed overrides")
+    parser.add_argument(
+        "--paper", action="store_true", help="the 300-trial benchmark (replaces --sweep, --args)"
+    )
     parser.add_argument("--workdir", type=Path, help="default: a new temporary folder")
+    parser.add_argument("--cache", type=Path, help="artifact cache; default: <workdir>/cache")
+    parser.add_argument(
+        "--no-warm-up", action="store_true", help="the cache already holds what the jobs need"
+    )
+    cores = os.cpu_count() or 1
+    parser.add_argument(
+        "--workers",
+        type=lambda text: [int(n) for n in text.split(",")],
+        default=[1, cores],
+        help=f"launcher sizes to time, comma-separated (default 1,{cores})",
+    )
+    parser.add_argument(
+        "--repeats",
+        type=int,
+        default=1,
+        help="time each size this many times, alternating (the machine's speed drifts); "
+        "the speed-up divides the medians",
+    )
     options = parser.parse_args()
+    if options.paper:  # every registered planner × every scenario
+        options.sweep = [
+            f"planner={','.join(planners.names())}",
+            f"scenario={','.join(scenario_names())}",
+        ]
+        options.args = PAPER_ARGS
     workdir = options.workdir or Path(tempfile.mkdtemp(prefix="parce_bench_sweep_"))
     workdir.mkdir(parents=True, exist_ok=True)
-    cores = os.cpu_count() or 1
-    env = {**os.environ, "PARCE_BENCH_CACHE": str(workdir / "cache")}
-    print(f"{head_commit()}; {cores} cores; workdir {workdir}")
+    env = {**os.environ, "PARCE_BENCH_CACHE": str(options.cache or workdir / "cache")}
+    print(f"{head_commit()}; {cores} cores; workdir {workdir}; cache {env['PARCE_BENCH_CACHE']}")
     print(f"sweep: -m {' '.join(options.sweep)} {' '.join(options.args)}")
-    seconds = {}
-    for name, jobs in (("warm-up", cores), ("1 worker", 1), (f"{cores} workers", cores)):
-        folder = workdir / name.replace(" ", "_")
-        seconds[name] = parce_bench(
+    sizes = [(f"{n} worker{'s' * (n > 1)}", n) for n in options.workers]
+    runs = [] if options.no_warm_up else [("warm-up", cores, "warm-up")]
+    for repeat in range(options.repeats):  # alternating, so a drift hits every size alike
+        runs += [
+            (name, n, name if options.repeats == 1 else f"{name} #{repeat + 1}")
+            for name, n in sizes
+        ]
+    seconds: dict[str, list[float]] = {}
+    for name, jobs, label in runs:
+        folder = workdir / label.replace(" ", "_").replace("#", "")  # a new folder: no job skipped
+        took = parce_bench(
             ["-m", *options.sweep, *options.args, f"hydra.launcher.n_jobs={jobs}"]
             + [f"hydra.sweep.dir={folder}"],
             env,
             folder.with_suffix(".log"),
         )
-        print(f"{name}: {seconds[name]:.1f} s", flush=True)
-    speed_up = seconds["1 worker"] / seconds[f"{cores} workers"]
-    print(f"speed-up 1 → {cores} workers: ×{speed_up:.2f}")
+        seconds.setdefault(name, []).append(took)
+        print(f"{label}: {took:.1f} s", flush=True)
+    if {"1 worker", f"{cores} workers"} <= set(seconds):
+        one, many = (statistics.median(seconds[k]) for k in ("1 worker", f"{cores} workers"))
+        medians = f" (medians of {options.repeats})" if options.repeats > 1 else ""
+        print(f"speed-up 1 → {cores} workers: ×{one / many:.2f}{medians}")
     return 0
 
 
