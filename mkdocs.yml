@@ -87,5 +87,6 @@ nav:
       - World render time: experiments/world_render_time.md
       - Regional baselines' cost: experiments/regional_baselines_cost.md
       - Performance: experiments/performance.md
+      - A first run: experiments/first_run.md
       - Classifier confusion: experiments/classifier_confusion.md
       - Ray launcher: experiments/ray_launcher.md
