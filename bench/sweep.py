@@ -11,10 +11,10 @@ themselves and not a build one of them pays for. Then runs the sweep with
 that warm cache) and prints both wall times and the speed-up. Each job gets one torch
 thread either way (the sweep default), so the ratio shows how well jobs run side by side.
 
-``--paper`` times the paper's benchmark: the six planners × the five scenarios, one job each,
-10 trials per job on the default profile (300 trials). ``--cache`` runs on an existing cache
-instead of a fresh one (with ``--no-warm-up`` when it already holds what the jobs need), and
-``--workers`` chooses which launcher sizes are timed; ``--repeats N`` times each size N times,
+``--paper`` times the paper's benchmark: every registered planner (the paper's six) × every
+scenario (five), one job each, 10 trials per job on the default profile (300 trials).
+``--cache`` runs on an existing cache instead of a fresh one (with ``--no-warm-up`` when it
+already holds what the jobs need), and ``--workers`` chooses which launcher sizes are timed; ``--repeats N`` times each size N times,
 alternating, and divides the medians (the machine's speed drifts over minutes).
 """
 
@@ -51,6 +51,11 @@ def parce_bench(args: list[str], env: dict[str, str], log: Path) -> float:
     return time.perf_counter() - start
 
 
+def launcher_sizes(text: str) -> list[int]:
+    """``"1,2"`` → ``[1, 2]``."""
+    return [int(n) for n in text.split(",")]
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--sweep", nargs="*", default=DEFAULT_SWEEP, help="the swept overrides")
@@ -66,7 +71,7 @@ def main() -> int:
     cores = os.cpu_count() or 1
     parser.add_argument(
         "--workers",
-        type=lambda text: [int(n) for n in text.split(",")],
+        type=launcher_sizes,
         default=[1, cores],
         help=f"launcher sizes to time, comma-separated (default 1,{cores})",
     )
@@ -78,6 +83,8 @@ def main() -> int:
         "the speed-up divides the medians",
     )
     options = parser.parse_args()
+    if options.repeats < 1 or min(options.workers) < 1:
+        parser.error(f"--repeats and --workers need ≥ 1, got {options.repeats}, {options.workers}")
     if options.paper:  # every registered planner × every scenario
         options.sweep = [
             f"planner={','.join(planners.names())}",
