@@ -14,8 +14,9 @@ thread either way (the sweep default), so the ratio shows how well jobs run side
 ``--paper`` times the paper's benchmark: every registered planner (the paper's six) × every
 scenario (five), one job each, 10 trials per job on the default profile (300 trials).
 ``--cache`` runs on an existing cache instead of a fresh one (with ``--no-warm-up`` when it
-already holds what the jobs need), and ``--workers`` chooses which launcher sizes are timed; ``--repeats N`` times each size N times,
-alternating, and divides the medians (the machine's speed drifts over minutes).
+already holds what the jobs need), and ``--workers`` chooses which launcher sizes are timed;
+``--repeats N`` times each size N times, alternating, and divides the medians (the machine's
+speed drifts over minutes).
 """
 
 from __future__ import annotations
