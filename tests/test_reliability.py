@@ -385,6 +385,23 @@ def test_a_signal_dropped_inside_a_weakref_callback_still_ends_the_task():
     raise_if_interrupted()  # outside the task nothing is pending
 
 
+def test_a_signal_a_library_replaces_with_its_own_error_still_ends_the_task():
+    from parce_bench.tasks import Terminated, sigterm_as_interrupt
+
+    def draw():  # as matplotlib's Agg renderer does when a signal lands in its callback
+        try:
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(0.1)  # the handler raises Terminated here
+        except Terminated:
+            raise ValueError("Invalid bounding box") from None
+
+    with pytest.raises(Terminated) as caught, sigterm_as_interrupt():
+        draw()
+    assert isinstance(caught.value.__cause__, ValueError)
+    with pytest.raises(ValueError), sigterm_as_interrupt():  # no signal: the error stays
+        raise ValueError("a real error")
+
+
 def test_a_signal_in_a_weakref_callback_or_del_is_kept_without_a_traceback():
     import weakref
 

@@ -171,6 +171,17 @@ def raise_if_interrupted() -> None:
         raise _pending[0]
 
 
+def interrupt_behind(error: BaseException) -> BaseException:
+    """The interrupt that arrived during the task if ``error`` came after it, else ``error``.
+
+    A library that calls back into Python from C (matplotlib's Agg renderer, PyBullet) may
+    replace the interrupt raised in the callback by an error of its own ("Invalid bounding
+    box"): the signal, not that error, is what ended the task."""
+    if _pending and not isinstance(error, KeyboardInterrupt):
+        return _pending[0]
+    return error
+
+
 def _dropped_there(frame: FrameType | None) -> bool:
     """Whether an exception raised in ``frame`` would be printed and dropped by Python (a
     weakref callback, a ``__del__``): there the signal is only kept, for
@@ -207,6 +218,11 @@ def sigterm_as_interrupt(before: Callable[[], None] | None = None) -> Iterator[N
     previous_int = signal.signal(signal.SIGINT, interrupted)
     try:
         yield
+    except Exception as error:
+        cause = interrupt_behind(error)
+        if cause is error:
+            raise
+        raise cause from error
     finally:
         signal.signal(signal.SIGTERM, previous)
         signal.signal(signal.SIGINT, previous_int)
@@ -283,14 +299,17 @@ def _run_result_task(run: RunConfig, ctx: RunContext, started: list[bool]) -> ob
     try:
         outcome = module.run(run, ctx)
     except (Exception, KeyboardInterrupt) as error:  # the folder must not claim a run
-        if isinstance(error, Terminated):
+        cause = interrupt_behind(error)
+        if isinstance(cause, Terminated):
             reason = "terminated"
-        elif isinstance(error, KeyboardInterrupt):
+        elif isinstance(cause, KeyboardInterrupt):
             reason = "interrupted"
         else:
-            reason = str(error)
-        failed = {"status": "failed", "error": f"{type(error).__name__}: {reason}"}
+            reason = str(cause)
+        failed = {"status": "failed", "error": f"{type(cause).__name__}: {reason}"}
         update_results(ctx.output_dir, failed, run.composed)
-        raise
+        if cause is error:
+            raise
+        raise cause from error
     update_results(ctx.output_dir, {"status": "complete"}, run.composed)
     return outcome
