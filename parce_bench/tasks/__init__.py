@@ -308,8 +308,6 @@ def _run_result_task(run: RunConfig, ctx: RunContext, started: list[bool]) -> ob
             reason = str(cause)
         failed = {"status": "failed", "error": f"{type(cause).__name__}: {reason}"}
         update_results(ctx.output_dir, failed, run.composed)
-        if cause is error:
-            raise
-        raise cause from error
+        raise  # sigterm_as_interrupt, around every task, raises the interrupt in its place
     update_results(ctx.output_dir, {"status": "complete"}, run.composed)
     return outcome
