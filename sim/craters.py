@@ -100,24 +100,45 @@ class HardCorePlacer:
     A candidate centre is refused when it lies closer than ``hard_core × (r_i + r_j)`` to an
     already placed disc, or closer than ``clearance(r)`` to a keep-clear point. Discs are
     placed largest first, so the small ones fill in around the large ones.
+
+    Thousands of small craters are placed per world, so a candidate is compared only with the
+    discs near it: discs of reach up to ``cell_m`` are kept in a grid of ``cell_m`` cells and
+    looked up in the cells a conflict could come from; wider ones are compared with every
+    candidate. The comparisons, and so the placements, are those of checking every disc.
     """
 
-    def __init__(self, half: float, hard_core: float, keep_clear: np.ndarray) -> None:
+    def __init__(
+        self, half: float, hard_core: float, keep_clear: np.ndarray, cell_m: float = 2.0
+    ) -> None:
         self.half = half
         self.hard_core = hard_core
         self.keep_clear = np.asarray(keep_clear, dtype=np.float64).reshape(-1, 2)
-        self._xyr = np.zeros((0, 3))
-        self._buffer: list[tuple[float, float, float]] = []
+        self.cell_m = cell_m
+        self._wide: list[tuple[float, float, float]] = []
+        self._cells: dict[tuple[int, int], list[tuple[float, float, float]]] = {}
 
-    def _placed(self) -> np.ndarray:
-        if self._buffer:
-            self._xyr = np.vstack([self._xyr, np.array(self._buffer)])
-            self._buffer = []
-        return self._xyr
+    def _cell(self, x: float, y: float) -> tuple[int, int]:
+        return int(np.floor(x / self.cell_m)), int(np.floor(y / self.cell_m))
+
+    def _add(self, x: float, y: float, reach: float) -> None:
+        if reach > self.cell_m:
+            self._wide.append((x, y, reach))
+        else:
+            self._cells.setdefault(self._cell(x, y), []).append((x, y, reach))
+
+    def _near(self, x: float, y: float, reach: float) -> np.ndarray:
+        """``(N, 3)`` placed discs that could be closer than the hard core to ``(x, y)``."""
+        search = self.hard_core * (self.cell_m + reach)  # no grid disc reaches further
+        (i0, j0), (i1, j1) = self._cell(x - search, y - search), self._cell(x + search, y + search)
+        near = list(self._wide)
+        for i in range(i0, i1 + 1):
+            for j in range(j0, j1 + 1):
+                near.extend(self._cells.get((i, j), ()))
+        return np.array(near).reshape(-1, 3)
 
     def add_existing(self, x: float, y: float, reach: float) -> None:
         """Register a disc placed elsewhere (a hill, a class-bearing crater)."""
-        self._buffer.append((x, y, reach))
+        self._add(x, y, reach)
 
     def place(
         self,
@@ -133,7 +154,6 @@ class HardCorePlacer:
             clearance: the centre keeps this far from every keep-clear point (0 = none).
             inside: the centre keeps this far from the world's edge (default: ``reach``).
         """
-        placed = self._placed()
         margin = reach if inside is None else inside
         for _ in range(attempts):
             x, y = rng.uniform(-self.half + margin, self.half - margin, size=2)
@@ -141,11 +161,12 @@ class HardCorePlacer:
                 near = np.hypot(self.keep_clear[:, 0] - x, self.keep_clear[:, 1] - y)
                 if near.min() < clearance:
                     continue
+            placed = self._near(float(x), float(y), reach)
             if placed.size:
                 gap = np.hypot(placed[:, 0] - x, placed[:, 1] - y)
                 if np.any(gap < self.hard_core * (placed[:, 2] + reach)):
                     continue
-            self._buffer.append((float(x), float(y), reach))
+            self._add(float(x), float(y), reach)
             return float(x), float(y)
         return None
 

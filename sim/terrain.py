@@ -635,16 +635,30 @@ def _classes(
         np.where(bumpy, CLASS_INDEX["sunny_bumpy"], CLASS_INDEX["sunny_smooth"]),
     ).astype(np.uint8)
     for hill in hills:
-        inside = np.hypot(x - hill.x, y - hill.y) < 0.6 * hill.radius
-        classes[inside] = CLASS_INDEX["hill"]
+        box = _window(x, y, hill.x, hill.y, 0.6 * hill.radius)
+        inside = np.hypot(x[box] - hill.x, y[box] - hill.y) < 0.6 * hill.radius
+        classes[box][inside] = CLASS_INDEX["hill"]
     for crater in craters:
         if not crater.labelled:
             continue
-        r = np.hypot(x - crater.x, y - crater.y) / crater.radius
-        classes[(r >= 0.8) & (r < 1.25)] = CLASS_INDEX["crater_edge"]
+        box = _window(x, y, crater.x, crater.y, 1.25 * crater.radius)
+        r = np.hypot(x[box] - crater.x, y[box] - crater.y) / crater.radius
+        classes[box][(r >= 0.8) & (r < 1.25)] = CLASS_INDEX["crater_edge"]
         interior = CLASS_INDEX["dark_crater"] if crater.dark else CLASS_INDEX["light_crater"]
-        classes[r < 0.8] = interior
+        classes[box][r < 0.8] = interior
     return classes
+
+
+def _window(
+    x: np.ndarray, y: np.ndarray, cx: float, cy: float, reach: float
+) -> tuple[slice, slice]:
+    """The rows and columns of the grid ``x, y`` (from :func:`_grid`) that hold every cell
+    within ``reach`` of ``(cx, cy)``, with a cell to spare: a feature's cells are computed
+    there alone, with the same values as on the whole grid."""
+    columns, rows = x[0], y[:, 0]
+    j0, j1 = np.searchsorted(columns, [cx - reach, cx + reach])
+    i0, i1 = np.searchsorted(rows, [cy - reach, cy + reach])
+    return slice(max(0, i0 - 1), i1 + 1), slice(max(0, j0 - 1), j1 + 1)
 
 
 def _albedo(
