@@ -522,3 +522,46 @@ def test_a_rerun_of_another_config_into_a_finished_folder_warns(tmp_path, monkey
     assert "holds a complete result of another config" in caplog.text
     trials = [json.loads(line) for line in (tmp_path / "trials.jsonl").read_text().splitlines()]
     assert sorted(t["seed"] for t in trials) == [0, 1]  # both runs' trials kept
+
+
+def _planning_frame(camera, competency_map, chosen, safe=False):
+    """A replan whose five sampled paths fan out ahead of the rover (2–6 m)."""
+    from parce_bench.interfaces import Plan, PlanDiagnostics
+    from parce_bench.navigation.episode import PlanningFrame
+
+    reach = np.linspace(0.0, 6.0, 13)
+    paths = np.zeros((5, 13, 5))
+    for i, lateral in enumerate(np.linspace(-0.4, 0.4, 5)):
+        paths[i, :, 0], paths[i, :, 1] = reach, lateral * reach
+    diagnostics = PlanDiagnostics(
+        paths=paths,
+        in_view=np.ones(5, dtype=bool),
+        min_competency=np.linspace(0.0, 1.0, 5),
+        kept=np.array([False, True, True, True, False]),
+        chosen=chosen,
+    )
+    plan = Plan(paths[chosen or 0], np.zeros((12, 2)), safe_response=safe, diagnostics=diagnostics)
+    image = np.full((camera.height, camera.width, 3), 120, dtype=np.uint8)
+    return PlanningFrame(image, competency_map, plan, np.zeros(5))
+
+
+def test_planning_gif_has_a_frame_per_replan_with_its_chosen_path(tmp_path):
+    import imageio.v2 as imageio
+
+    from parce_bench.camera import CameraModel
+    from parce_bench.navigation.plots import write_planning_gif
+
+    camera = CameraModel(width=64, height=48)
+    frames = [
+        _planning_frame(camera, np.full((48, 64), 0.5), chosen=2),
+        _planning_frame(camera, None, chosen=None, safe=True),
+    ]
+    path = write_planning_gif(tmp_path / "planning.gif", frames, camera)
+    images = imageio.mimread(path)
+    assert len(images) == 2 and images[0].shape == images[1].shape
+    # the chosen path is drawn green in the last panel of the first frame only
+    last_panel = [image[:, 3 * image.shape[1] // 4 :, :3].astype(int) for image in images]
+    green = [((p[..., 1] > 100) & (p[..., 0] < 80) & (p[..., 2] < 80)).sum() for p in last_panel]
+    assert green[0] > 20 and green[1] == 0
+    with pytest.raises(ValueError, match="at least one frame"):
+        write_planning_gif(tmp_path / "none.gif", [], camera)

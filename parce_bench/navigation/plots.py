@@ -19,6 +19,7 @@ matplotlib.use("Agg")
 import imageio.v2 as imageio  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.collections import LineCollection  # noqa: E402
 from matplotlib.patches import Polygon  # noqa: E402
 
 from parce_bench.camera import CameraModel  # noqa: E402
@@ -125,45 +126,58 @@ def _paths_in_image(camera: CameraModel, frame: PlanningFrame) -> tuple[np.ndarr
 def write_planning_gif(
     path: str | Path, frames: list[PlanningFrame], camera: CameraModel, fps: float = 2.0
 ) -> Path:
-    """An animated GIF, one frame per replan: image, map, sampled paths, kept paths."""
-    images = []
+    """An animated GIF, one frame per replan: image, map, sampled paths, kept paths.
+
+    One figure is laid out once and its images, lines and titles are updated per frame:
+    laying out four new axes per frame took most of a short trial's time.
+    """
+    if not frames:
+        raise ValueError("write_planning_gif needs at least one frame.")
     colour_map = plt.get_cmap("RdYlBu")
+    blank = np.ones(frames[0].image.shape[:2])
+    fig, axes = plt.subplots(1, 4, figsize=(12, 2.8))
+    camera_image = axes[0].imshow(frames[0].image)
+    axes[0].set_title("camera")
+    competency = axes[1].imshow(blank, cmap="RdYlBu", vmin=0, vmax=1)
+    backdrops = [ax.imshow(frames[0].image, alpha=0.6) for ax in axes[2:]]
+    sampled = LineCollection([], linewidths=0.8)
+    kept_paths = LineCollection([], colors="tab:blue", linewidths=0.8)
+    axes[2].add_collection(sampled)
+    axes[3].add_collection(kept_paths)
+    (chosen_path,) = axes[3].plot([], [], color="tab:green", lw=2.5)
+    axes[2].set_title("sampled paths (min competency)")
+    for ax in axes:
+        ax.set(xlim=(0, camera.width), ylim=(camera.height, 0), xticks=[], yticks=[])
+    axes[1].set_title("competency map (not needed)")  # the longest title: laid out for it
+    axes[3].set_title("kept paths — SAFE RESPONSE")
+    fig.tight_layout()
+
+    images = []
     for frame in frames:
-        fig, axes = plt.subplots(1, 4, figsize=(12, 2.8))
         found = frame.plan.diagnostics
-        axes[0].imshow(frame.image)
-        axes[0].set_title("camera")
-        if frame.competency_map is not None:
-            axes[1].imshow(frame.competency_map, cmap="RdYlBu", vmin=0, vmax=1)
-            axes[1].set_title("competency map")
-        else:
-            axes[1].imshow(np.ones(frame.image.shape[:2]), cmap="RdYlBu", vmin=0, vmax=1)
-            axes[1].set_title("competency map (not needed)")
+        camera_image.set_data(frame.image)
+        for backdrop in backdrops:
+            backdrop.set_data(frame.image)
+        has_map = frame.competency_map is not None
+        competency.set_data(frame.competency_map if has_map else blank)
+        axes[1].set_title("competency map" if has_map else "competency map (not needed)")
         uv, visible = _paths_in_image(camera, frame)
         minimum = found.min_competency if found.min_competency is not None else np.ones(len(uv))
         kept = found.kept if found.kept is not None else np.zeros(len(uv), dtype=bool)
-        for ax in axes[2:]:
-            ax.imshow(frame.image, alpha=0.6)
-        for i in range(len(uv)):
-            line = uv[i][visible[i]]
-            if len(line) < 2 or not found.in_view[i]:
-                continue
-            axes[2].plot(line[:, 0], line[:, 1], color=colour_map(float(minimum[i])), lw=0.8)
-            if kept[i]:
-                axes[3].plot(line[:, 0], line[:, 1], color="tab:blue", lw=0.8)
+        shown = [
+            i for i in range(len(uv)) if found.in_view[i] and np.count_nonzero(visible[i]) >= 2
+        ]
+        sampled.set_segments([uv[i][visible[i]] for i in shown])
+        sampled.set_color([colour_map(float(minimum[i])) for i in shown])
+        kept_paths.set_segments([uv[i][visible[i]] for i in shown if kept[i]])
         chosen = found.chosen
-        if chosen is not None:
-            line = uv[chosen][visible[chosen]]
-            axes[3].plot(line[:, 0], line[:, 1], color="tab:green", lw=2.5)
-        axes[2].set_title("sampled paths (min competency)")
+        line = uv[chosen][visible[chosen]] if chosen is not None else np.zeros((0, 2))
+        chosen_path.set_data(line[:, 0], line[:, 1])
         verdict = "SAFE RESPONSE" if frame.plan.safe_response else f"kept {int(kept.sum())}"
         axes[3].set_title(f"kept paths — {verdict}")
-        for ax in axes:
-            ax.set(xlim=(0, camera.width), ylim=(camera.height, 0), xticks=[], yticks=[])
-        fig.tight_layout()
         fig.canvas.draw()
         images.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
-        plt.close(fig)
+    plt.close(fig)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     imageio.mimsave(path, images, duration=1.0 / fps, loop=0)
