@@ -6,7 +6,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from parce_bench.camera import CameraModel
-from parce_bench.sim.craters import fit_power_law_exponent, sample_power_law
+from parce_bench.sim.craters import HardCorePlacer, fit_power_law_exponent, sample_power_law
 from parce_bench.sim.rendering import RenderConfig, object_mask, pixel_classes
 from parce_bench.sim.terrain import TerrainConfig, generate_terrain
 from parce_bench.sim.world import World
@@ -141,3 +141,28 @@ def test_the_near_field_is_finer_than_before():
     # comes from 7.8 cm texels of the fine relief, so the mesh's facets do not show
     assert CONFIG.size_m / (CONFIG.resolution - 1) <= 0.5
     assert CONFIG.size_m / CONFIG.texture_size <= 0.08
+
+
+def test_the_hard_core_placer_places_what_checking_every_disc_would():
+    """The placer's grid lookup must refuse exactly the candidates a check of every placed
+    disc refuses: same random stream, same placements."""
+    reaches = np.sort(sample_power_law(np.random.default_rng(1), 600, 2.0, 0.3, 12.0))[::-1] / 2
+    keep = np.array([[0.0, 0.0], [5.0, -3.0]])
+    placer = HardCorePlacer(20.0, 0.5, keep)
+    placer.add_existing(3.0, 4.0, 6.0)  # wider than a grid cell: checked against everyone
+    rng, reference_rng = np.random.default_rng(2), np.random.default_rng(2)
+    placed = [(3.0, 4.0, 6.0)]
+    for reach in reaches:
+        spot = placer.place(rng, reach, clearance=1.0)
+        expected = None
+        for _ in range(30):
+            x, y = reference_rng.uniform(-20.0 + reach, 20.0 - reach, size=2)
+            if np.hypot(*(keep - [x, y]).T).min() < 1.0:
+                continue
+            if any(np.hypot(x - px, y - py) < 0.5 * (pr + reach) for px, py, pr in placed):
+                continue
+            expected = (float(x), float(y))
+            placed.append((*expected, reach))
+            break
+        assert spot == expected
+    assert len(placed) > 300
