@@ -15,8 +15,11 @@ thread either way (the sweep default), so the ratio shows how well jobs run side
 scenario (five), one job each, 10 trials per job on the default profile (300 trials).
 ``--cache`` runs on an existing cache instead of a fresh one (with ``--no-warm-up`` when it
 already holds what the jobs need), and ``--workers`` chooses which launcher sizes are timed;
-``--repeats N`` times each size N times, alternating, and divides the medians (the machine's
-speed drifts over minutes).
+``--repeats N`` times each size N times, in the order A B B A A B ..., and divides the
+medians (the machine's speed drifts over minutes). ``--probe`` times a fixed one-thread
+workload (convolutions of the classifier's first layer) before and after every sweep and also
+prints each sweep's time in units of the probe's, and the speed-up of those: a drift of the
+machine's speed between two sweeps then cancels, to the extent that the probe samples it.
 """
 
 from __future__ import annotations
@@ -52,6 +55,27 @@ def parce_bench(args: list[str], env: dict[str, str], log: Path) -> float:
     return time.perf_counter() - start
 
 
+def probe_seconds(repeats: int = 40) -> float:
+    """Wall seconds of a fixed one-thread workload: ``repeats`` forward passes of a 5×5
+    convolution (3 → 32 channels, stride 2) over 32 images of 96×128, the classifier's first
+    layer."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        images = torch.rand(32, 3, 96, 128, generator=torch.Generator().manual_seed(0))
+        conv = torch.nn.Conv2d(3, 32, 5, stride=2, padding=2)
+        with torch.no_grad():
+            conv(images)  # warm-up
+            start = time.perf_counter()
+            for _ in range(repeats):
+                conv(images)
+            return time.perf_counter() - start
+    finally:
+        torch.set_num_threads(threads)
+
+
 def launcher_sizes(text: str) -> list[int]:
     """``"1,2"`` → ``[1, 2]``."""
     return [int(n) for n in text.split(",")]
@@ -80,8 +104,13 @@ def main() -> int:
         "--repeats",
         type=int,
         default=1,
-        help="time each size this many times, alternating (the machine's speed drifts); "
+        help="time each size this many times, A B B A ... (the machine's speed drifts); "
         "the speed-up divides the medians",
+    )
+    parser.add_argument(
+        "--probe",
+        action="store_true",
+        help="time a fixed workload around every sweep and print the times in its units too",
     )
     options = parser.parse_args()
     if options.repeats < 1 or min(options.workers) < 1:
@@ -99,12 +128,14 @@ def main() -> int:
     print(f"sweep: -m {' '.join(options.sweep)} {' '.join(options.args)}")
     sizes = [(f"{n} worker{'s' * (n > 1)}", n) for n in options.workers]
     runs = [] if options.no_warm_up else [("warm-up", cores, "warm-up")]
-    for repeat in range(options.repeats):  # alternating, so a drift hits every size alike
+    for repeat in range(options.repeats):  # A B B A ..., so a steady drift hits both alike
         runs += [
             (name, n, name if options.repeats == 1 else f"{name} #{repeat + 1}")
-            for name, n in sizes
+            for name, n in (sizes if repeat % 2 == 0 else sizes[::-1])
         ]
     seconds: dict[str, list[float]] = {}
+    in_probes: dict[str, list[float]] = {}
+    probe = probe_seconds() if options.probe else None
     for name, jobs, label in runs:
         folder = workdir / label.replace(" ", "_").replace("#", "")  # a new folder: no job skipped
         took = parce_bench(
@@ -114,11 +145,21 @@ def main() -> int:
             folder.with_suffix(".log"),
         )
         seconds.setdefault(name, []).append(took)
-        print(f"{label}: {took:.1f} s", flush=True)
-    if {"1 worker", f"{cores} workers"} <= set(seconds):
-        one, many = (statistics.median(seconds[k]) for k in ("1 worker", f"{cores} workers"))
+        line = f"{label}: {took:.1f} s"
+        if probe is not None:
+            after = probe_seconds()
+            units = took / ((probe + after) / 2)
+            in_probes.setdefault(name, []).append(units)
+            line += f", probe {probe:.2f} → {after:.2f} s, {units:.0f} probes"
+            probe = after
+        print(line, flush=True)
+    one_name, many_name = "1 worker", f"{cores} workers"
+    if {one_name, many_name} <= set(seconds):
         medians = f" (medians of {options.repeats})" if options.repeats > 1 else ""
-        print(f"speed-up 1 → {cores} workers: ×{one / many:.2f}{medians}")
+        for what, values in (("", seconds), (" in probe units", in_probes)):
+            if values:
+                one, many = (statistics.median(values[k]) for k in (one_name, many_name))
+                print(f"speed-up 1 → {cores} workers{what}: ×{one / many:.2f}{medians}")
     return 0
 
 
