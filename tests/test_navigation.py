@@ -525,7 +525,7 @@ def test_a_rerun_of_another_config_into_a_finished_folder_warns(tmp_path, monkey
 
 
 def _planning_frame(camera, competency_map, chosen, safe=False):
-    """A replan whose five sampled paths fan out ahead of the rover (2–6 m)."""
+    """A replan whose five sampled paths fan out ahead of the rover, up to 6 m."""
     from parce_bench.interfaces import Plan, PlanDiagnostics
     from parce_bench.navigation.episode import PlanningFrame
 

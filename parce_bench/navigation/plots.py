@@ -128,9 +128,9 @@ def write_planning_gif(
 ) -> Path:
     """An animated GIF, one frame per replan: image, map, sampled paths, kept paths.
 
-    One figure is laid out once and its images, lines and titles are updated per frame:
-    laying out four new axes per frame took most of a short trial's time.
+    One figure is laid out once; its images, lines and titles are updated per frame.
     """
+    # laying out four new axes for every frame cost more than driving a short trial
     if not frames:
         raise ValueError("write_planning_gif needs at least one frame.")
     colour_map = plt.get_cmap("RdYlBu")
