@@ -8,7 +8,7 @@ from importlib import resources
 
 import pytest
 import yaml
-from helpers import run_cli
+from helpers import run_main
 from hydra import compose, initialize_config_module
 from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
@@ -36,7 +36,7 @@ pytestmark = pytest.mark.integration
 
 @pytest.mark.slow
 def test_task_list_prints_every_registered_name(tmp_path):
-    result = run_cli("task=list", cwd=tmp_path)
+    result = run_main("task=list", cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     lines = set(result.stdout.splitlines())
     for kind, registry in REGISTRIES.items():
@@ -57,14 +57,14 @@ def test_task_list_output_settings_go_right_after_the_task_and_only_when_needed(
     assert "hydra/job_logging=stdout" in no_output_overrides(["task=report", "sweep_dir=x"])[1]
     assert no_output_overrides(["task=evaluate"]) == (0, [])
     assert is_multirun(["-m"]) and is_multirun(["hydra.mode=MULTIRUN"]) and not is_multirun(["--"])
-    result = run_cli("task=list", "--cfg", "job", cwd=tmp_path)
+    result = run_main("task=list", "--cfg", "job", cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     assert "task: list" in result.stdout and list(tmp_path.iterdir()) == []
 
 
 @pytest.mark.slow
 def test_unknown_name_fails_with_known_names(tmp_path):
-    result = run_cli("task=list", "estimator=nonee", cwd=tmp_path)
+    result = run_main("task=list", "estimator=nonee", cwd=tmp_path)
     assert result.returncode == 2
     assert "Unknown estimator 'nonee'" in result.stderr
     assert "Did you mean 'none'" in result.stderr
@@ -73,7 +73,7 @@ def test_unknown_name_fails_with_known_names(tmp_path):
 
 @pytest.mark.slow
 def test_unknown_name_in_a_sweep_fails_before_any_job(tmp_path):
-    result = run_cli("-m", "task=list", "estimator=none,bogus", cwd=tmp_path)
+    result = run_main("-m", "task=list", "estimator=none,bogus", cwd=tmp_path)
     assert result.returncode == 2 and "Unknown estimator 'bogus'" in result.stderr
     assert not (tmp_path / "multirun").exists()
 
@@ -152,7 +152,7 @@ def test_profiles_validate():
 
 @pytest.mark.slow
 def test_bad_config_value_is_one_clear_line(tmp_path):
-    result = run_cli("task=list", "torch_threads=0", cwd=tmp_path)
+    result = run_main("task=list", "torch_threads=0", cwd=tmp_path)
     assert result.returncode == 2 and "torch_threads must be" in result.stderr
     assert "Traceback" not in result.stderr
     # the command line prints what this check returns (in-process: no start-up per case)
@@ -200,7 +200,7 @@ def test_misspelled_keys_wrong_types_and_bad_thresholds_fail_before_any_work(tmp
     assert check_sweep_values(["task=navigate", "estimator=none"]) is None  # nothing to refuse
     cache = tmp_path / "cache"
     args = ("task=navigate", "profile=quick", "scenario=astro1", "planner.thresholds.overall=1.5")
-    result = run_cli(*args, cwd=tmp_path, env={**os.environ, "PARCE_BENCH_CACHE": str(cache)})
+    result = run_main(*args, cwd=tmp_path, env={**os.environ, "PARCE_BENCH_CACHE": str(cache)})
     assert result.returncode == 2 and "lies outside [0, 1]" in result.stderr
     assert not cache.exists()  # refused before a dataset or model was built
 
@@ -212,7 +212,7 @@ def test_null_groups_unknown_top_level_keys_and_stray_nodes_are_one_clear_line(t
         (("+trails=3",), "Unknown top-level key 'trails'; known: data_dir, data_labels,"),
         (("estimator=odin", "estimator.eps=inf"), "eps must be a finite number, got inf"),
     ]:
-        result = run_cli("task=list", *args, cwd=tmp_path)
+        result = run_main("task=list", *args, cwd=tmp_path)
         assert result.returncode == 2 and message in result.stderr, (args, result.stderr)
         assert "Traceback" not in result.stderr
     assert "scenario=null: choose one of all, astro1" in check_overrides(["scenario=null"])
@@ -249,7 +249,7 @@ def test_null_groups_unknown_top_level_keys_and_stray_nodes_are_one_clear_line(t
 
 @pytest.mark.slow
 def test_a_bad_value_in_a_sweep_fails_before_any_job(tmp_path):
-    result = run_cli(
+    result = run_main(
         "-m", "task=list", "estimator=knn", "estimator.k=3,0", "hydra.sweep.dir=sweep", cwd=tmp_path
     )
     assert result.returncode == 2, result.stderr
@@ -263,7 +263,7 @@ def test_a_run_that_fails_is_marked_failed(tmp_path):
     """A value only the fit can check (PaDiM's channels against the network's) fails after
     the run folder was started: results.json must not go on saying "running"."""
     run = tmp_path / "run"
-    result = run_cli(
+    result = run_main(
         "task=evaluate",
         "profile=quick",
         "estimator=none",
@@ -276,7 +276,7 @@ def test_a_run_that_fails_is_marked_failed(tmp_path):
     assert "Traceback" not in result.stderr
     results = json.loads((run / "results.json").read_text())
     assert results["status"] == "failed" and "exceeds" in results["error"]
-    fixed = run_cli(
+    fixed = run_main(
         "task=evaluate",
         "profile=quick",
         "estimator=none",
@@ -291,7 +291,7 @@ def test_a_run_that_fails_is_marked_failed(tmp_path):
 
 @pytest.mark.slow
 def test_joblib_sweep_runs_every_job(tmp_path):
-    result = run_cli(
+    result = run_main(
         "-m",
         "task=list",
         "estimator=none",
@@ -312,7 +312,7 @@ def test_a_sweep_job_with_many_overrides_gets_a_short_stable_folder(tmp_path):
     """Hydra names a job's folder by its overrides (as Hydra prints them: True, not true);
     past 255 bytes the file system refuses the name."""
     overrides = [f"planner.{key}" for key in LONG_PLANNER_OVERRIDES]
-    result = run_cli("-m", "task=list", *overrides, "hydra.sweep.dir=sweep", cwd=tmp_path)
+    result = run_main("-m", "task=list", *overrides, "hydra.sweep.dir=sweep", cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     (job,) = [p.name for p in (tmp_path / "sweep").iterdir() if p.is_dir()]
     full = ",".join(sorted([*overrides, "task=list"]))
@@ -337,7 +337,7 @@ LONG_PLANNER_OVERRIDES = (
 
 @pytest.mark.slow
 def test_cluster_launcher_presets_compose(tmp_path):
-    slurm = run_cli("hydra/launcher=parce_slurm", "--cfg", "hydra", cwd=tmp_path)
+    slurm = run_main("hydra/launcher=parce_slurm", "--cfg", "hydra", cwd=tmp_path)
     assert slurm.returncode == 0, slurm.stderr
     assert "submitit_slurm" in slurm.stdout or "SlurmLauncher" in slurm.stdout
     assert "cpus_per_task: 2" in slurm.stdout
@@ -345,14 +345,14 @@ def test_cluster_launcher_presets_compose(tmp_path):
 
 @pytest.mark.slow
 def test_report_on_a_folder_without_results(tmp_path):
-    result = run_cli("task=report", f"sweep_dir={tmp_path}", cwd=tmp_path)
+    result = run_main("task=report", f"sweep_dir={tmp_path}", cwd=tmp_path)
     assert result.returncode == 2 and "No results.json" in result.stderr
-    result = run_cli("task=report", cwd=tmp_path)
+    result = run_main("task=report", cwd=tmp_path)
     assert result.returncode == 2 and "needs sweep_dir" in result.stderr
     assert not (tmp_path / "outputs").exists()  # a report writes into its sweep folder only
     (tmp_path / "job").mkdir()
     (tmp_path / "job" / "results.json").write_text('{"status": "failed", "error": "OSError"}')
-    result = run_cli("task=report", f"sweep_dir={tmp_path}", cwd=tmp_path)
+    result = run_main("task=report", f"sweep_dir={tmp_path}", cwd=tmp_path)
     assert result.returncode == 2 and "Left out 1 failed job(s)" in result.stderr
     assert "Left out" not in result.stdout  # stdout is for the table
 
@@ -421,7 +421,7 @@ def test_profile_fields_are_checked_by_type_and_range(field, value, message):
 
 @pytest.mark.slow
 def test_eval_images_out_of_range_on_the_command_line_is_one_clear_line(tmp_path):
-    result = run_cli("task=list", "profile=quick", "profile.eval_images=0", cwd=tmp_path)
+    result = run_main("task=list", "profile=quick", "profile.eval_images=0", cwd=tmp_path)
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert "profile.eval_images must be in [1, 1000000], got 0." in result.stderr
 
@@ -470,7 +470,7 @@ def test_a_sweep_beyond_the_checked_jobs_says_what_goes_unchecked(monkeypatch):
 @pytest.mark.slow
 def test_sweeps_the_check_cannot_compose_are_left_to_hydra(tmp_path):
     """A glob and a value that needs the running job (``${hydra:job.num}``) still run."""
-    result = run_cli(
+    result = run_main(
         "-m",
         "task=list",
         "estimator=glob(kn*)",

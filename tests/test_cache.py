@@ -4,7 +4,7 @@ import os
 import numpy as np
 import pytest
 import torch
-from helpers import run_cli
+from helpers import run_main
 
 from parce_bench.cache import (
     ArtifactCache,
@@ -126,7 +126,7 @@ def test_cache_root_that_is_a_file_is_a_clear_error(tmp_path, monkeypatch):
         monkeypatch.setenv("PARCE_BENCH_CACHE", str(root))
         with pytest.raises(ConfigError, match=f"PARCE_BENCH_CACHE={root} .*{file} is a file"):
             ArtifactCache()
-    result = run_cli("task=list", cwd=tmp_path, env={**os.environ, "PARCE_BENCH_CACHE": str(file)})
+    result = run_main("task=list", cwd=tmp_path, env={**os.environ, "PARCE_BENCH_CACHE": str(file)})
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert result.stderr.startswith(f"parce_bench: error: PARCE_BENCH_CACHE={file} cannot be")
     assert file.read_text() == "not a folder"

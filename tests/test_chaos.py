@@ -14,10 +14,10 @@ from parce_bench.chaos import ChaosReport, chaos_run, differences, leftover_temp
 SMALL_JOB = [
     "profile=quick",
     "torch_threads=1",
-    "profile.id_images=240",
-    "profile.ood_images=32",
+    "profile.id_images=160",  # 20 per class: every split still holds every class
+    "profile.ood_images=16",
     "profile.novel_images=8",
-    "profile.eval_images=32",
+    "profile.eval_images=16",
     "scenario=astro1",
     "navigation.fit_steps=200",
     "navigation.gif=false",

@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 import torch
-from helpers import run_cli
+from helpers import run_main
 
 from parce_bench.device import DEVICES, device_key, device_of, resolve_device
 from parce_bench.errors import ConfigError
@@ -76,7 +76,7 @@ def test_perception_models_report_and_change_their_device():
 
 @pytest.mark.skipif(HAS_CUDA, reason="the refusal is for machines without CUDA")
 def test_the_command_line_refuses_cuda_before_any_work(tmp_path):
-    result = run_cli("task=data", "profile=quick", "device=cuda", cwd=tmp_path)
+    result = run_main("task=data", "profile=quick", "device=cuda", cwd=tmp_path)
     assert result.returncode == 2, result.stderr
     errors = [line for line in result.stderr.splitlines() if line.strip()]
     assert errors == [errors[0]] and errors[0].startswith("parce_bench: error: device=cuda")
@@ -85,7 +85,7 @@ def test_the_command_line_refuses_cuda_before_any_work(tmp_path):
 
 @pytest.mark.integration
 def test_a_run_records_the_device_it_ran_on(tmp_path, models):
-    result = run_cli(
+    result = run_main(
         "task=train", "profile=quick", "device=auto", f"hydra.run.dir={tmp_path}", cwd=tmp_path
     )
     assert result.returncode == 0, result.stderr[-2000:]

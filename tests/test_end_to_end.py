@@ -7,7 +7,7 @@ subprocesses, sharing this session's artifact cache.
 import json
 
 import pytest
-from helpers import run_cli
+from helpers import run_cli, run_main
 
 from parce_bench.chaos import differences
 
@@ -26,7 +26,7 @@ def test_sweep_then_resume_then_report(tmp_path, models):
         "profile=quick",
         "hydra.sweep.dir=sweep",
     ]
-    first = run_cli(*sweep, cwd=tmp_path)
+    first = run_main(*sweep, cwd=tmp_path)
     assert first.returncode == 0, first.stderr[-3000:]
     jobs = sorted(p for p in (tmp_path / "sweep").iterdir() if p.is_dir())
     assert len(jobs) == 2
@@ -36,13 +36,13 @@ def test_sweep_then_resume_then_report(tmp_path, models):
 
     # a killed sweep: one job's result is gone, the other is complete → only one job reruns
     (jobs[0] / "results.json").unlink()
-    again = run_cli(*sweep, cwd=tmp_path)
+    again = run_main(*sweep, cwd=tmp_path)
     assert again.returncode == 0, again.stderr[-3000:]
     assert (jobs[0] / "results.json").is_file()
     assert (jobs[1] / "results.json").stat().st_mtime_ns == stamps[1]
     assert "Skipping" in (jobs[1] / "app.log").read_text()
 
-    report = run_cli("task=report", f"sweep_dir={tmp_path / 'sweep'}", cwd=tmp_path)
+    report = run_main("task=report", f"sweep_dir={tmp_path / 'sweep'}", cwd=tmp_path)
     assert report.returncode == 0, report.stderr[-3000:]
     table = (tmp_path / "sweep" / "report" / "overall.md").read_text()
     assert "| energy |" in table and "| softmax |" in table

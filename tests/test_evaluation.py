@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 import pytest
-from helpers import run_cli
+from helpers import run_main
 from hydra import compose, initialize_config_module
 
 from parce_bench.app import register_configs
@@ -92,7 +92,7 @@ def test_evaluate_writes_the_design_schema(tmp_path, quick_dataset, models):
 def test_task_evaluate_through_the_command_line(tmp_path, models, quick_dataset, quick_profile):
     """``python -m parce_bench task=evaluate`` on the quick profile (data + models cached): the
     numbers it writes are those of the same plugins evaluated in this process."""
-    result = run_cli(
+    result = run_main(
         "task=evaluate",
         "profile=quick",
         "estimator=knn",

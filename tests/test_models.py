@@ -207,9 +207,9 @@ def test_train_config_is_checked():
 
 @pytest.mark.slow
 def test_task_train_prints_accuracy_and_misclassified(tmp_path, models):
-    from helpers import run_cli
+    from helpers import run_main
 
-    result = run_cli(
+    result = run_main(
         "task=train",
         "profile=quick",
         f"hydra.run.dir={tmp_path}",

@@ -6,7 +6,7 @@ from dataclasses import asdict
 
 import numpy as np
 import pytest
-from helpers import run_cli
+from helpers import run_main
 
 from parce_bench.cache import MANIFEST, ArtifactCache, file_sha256
 from parce_bench.errors import CorruptArtifactError
@@ -193,7 +193,7 @@ def test_a_torn_last_line_is_dropped_with_a_warning_before_the_next_append(tmp_p
 
 
 def _navigate(folder, *overrides):
-    return run_cli(
+    return run_main(
         "task=navigate",
         "profile=quick",
         "torch_threads=1",
@@ -272,9 +272,9 @@ def test_ctrl_c_is_one_line_and_the_rerun_goes_on(tmp_path):
 
     run = tmp_path / "run"
     args = ["task=navigate", "profile=quick", "torch_threads=1", "navigation.fit_steps=200"]
-    # ten trials, so that the signal lands mid-run however loaded the machine (a quick
-    # baseline trial takes a few seconds)
-    args += ["planner=baseline", "scenario=astro1", "trials=10", f"hydra.run.dir={run}"]
+    # three trials: the signal goes out right after the first one is logged, and a quick
+    # baseline trial takes seconds, so it lands while the second drives
+    args += ["planner=baseline", "scenario=astro1", "trials=3", f"hydra.run.dir={run}"]
     command = [sys.executable, "-m", "parce_bench", *args]
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     log = run / "trials.jsonl"
@@ -289,10 +289,10 @@ def test_ctrl_c_is_one_line_and_the_rerun_goes_on(tmp_path):
     results = json.loads((run / "results.json").read_text())
     assert results["status"] == "failed" and results["error"] == "KeyboardInterrupt: interrupted"
     kept = len(log.read_text().splitlines())
-    assert 1 <= kept < 10
-    again = run_cli(*args, timeout=300)
+    assert 1 <= kept < 3
+    again = run_main(*args, timeout=300)
     assert again.returncode == 0, again.stderr[-2000:]
-    assert len(log.read_text().splitlines()) == 10  # only the missing trials ran
+    assert len(log.read_text().splitlines()) == 3  # only the missing trials ran
     assert json.loads((run / "results.json").read_text())["status"] == "complete"
 
 
@@ -473,7 +473,7 @@ def test_the_baseline_builds_no_dataset_or_model(tmp_path, quick_profile):
     import os
 
     cache = tmp_path / "cache"
-    result = run_cli(
+    result = run_main(
         "task=navigate",
         "planner=baseline",
         "profile=quick",

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import run_cli
+from helpers import run_main
 
 from parce_bench.app import check_sweep_values, folder_write_error, register_configs
 from parce_bench.cache import code_identity
@@ -36,16 +36,16 @@ def _wait_for_trial(log: Path, process: subprocess.Popen, seconds: float = 240) 
 @pytest.mark.slow
 def test_sigterm_is_one_line_the_folder_says_terminated_and_the_rerun_goes_on(tmp_path):
     run = tmp_path / "run"
-    # ten trials, so that the signal lands mid-run however long the second process takes
-    # below (a quick baseline trial takes a few seconds)
-    args = [*NAVIGATE, "planner=baseline", "scenario=astro1", "trials=10", f"hydra.run.dir={run}"]
+    # five trials, so that the signal lands mid-run however long the second run takes below
+    # (a quick baseline trial takes seconds, the refusal a second)
+    args = [*NAVIGATE, "planner=baseline", "scenario=astro1", "trials=5", f"hydra.run.dir={run}"]
     command = [sys.executable, "-m", "parce_bench", *args]
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     log = run / "trials.jsonl"
     _wait_for_trial(log, process)
 
-    # a second process on the same folder meanwhile is refused, naming the folder and holder
-    second = run_cli(*args, timeout=300)
+    # a second run on the same folder meanwhile is refused, naming the folder and holder
+    second = run_main(*args, timeout=300)
     assert second.returncode == 2, second.stderr[-2000:]
     refusal = [line for line in second.stderr.splitlines() if "error" in line]
     assert refusal == [
@@ -63,12 +63,12 @@ def test_sigterm_is_one_line_the_folder_says_terminated_and_the_rerun_goes_on(tm
     results = json.loads((run / "results.json").read_text())
     assert results["status"] == "failed" and results["error"] == "Terminated: terminated"
     kept = len(log.read_text().splitlines())
-    assert 1 <= kept < 10
+    assert 1 <= kept < 5
 
-    again = run_cli(*args, timeout=300)
+    again = run_main(*args, timeout=300)
     assert again.returncode == 0, again.stderr[-2000:]
-    assert f"resuming: {kept} of 10 trials done" in again.stdout + again.stderr
-    assert len(log.read_text().splitlines()) == 10  # only the missing trials ran
+    assert f"resuming: {kept} of 5 trials done" in again.stdout + again.stderr
+    assert len(log.read_text().splitlines()) == 5  # only the missing trials ran
     assert json.loads((run / "results.json").read_text())["status"] == "complete"
 
 
@@ -118,7 +118,7 @@ def test_the_command_refuses_an_unwritable_run_folder_before_hydra(tmp_path, imm
     blocker = tmp_path / "file"
     blocker.write_text("x")
     for folder in (blocker / "run", immutable_folder / "run"):
-        result = run_cli("task=data", "profile=quick", f"hydra.run.dir={folder}", timeout=120)
+        result = run_main("task=data", "profile=quick", f"hydra.run.dir={folder}", timeout=120)
         assert result.returncode == 2, result.stderr[-2000:]
         assert result.stderr.startswith(f"parce_bench: error: hydra.run.dir={folder} cannot be")
         assert len(result.stderr.strip().splitlines()) == 1
@@ -169,7 +169,7 @@ def test_cache_keys_carry_the_code_that_builds_them(quick_profile):
 @pytest.mark.slow
 def test_a_fit_error_in_one_sweep_job_leaves_the_others_running(tmp_path):
     sweep = tmp_path / "sweep"
-    result = run_cli(
+    result = run_main(
         "-m",
         "task=evaluate",
         "profile=quick",
@@ -189,7 +189,7 @@ def test_a_fit_error_in_one_sweep_job_leaves_the_others_running(tmp_path):
     bad, good = common.format("mapper.channels=100000"), common.format("mapper.channels=50")
     assert statuses == {bad: "failed", good: "complete"}
     assert "this sweep job failed and is left out of task=report" in result.stderr
-    report = run_cli("task=report", f"sweep_dir={sweep}", timeout=300)
+    report = run_main("task=report", f"sweep_dir={sweep}", timeout=300)
     assert report.returncode == 0, report.stderr[-2000:]
     assert f"Left out 1 failed job(s): {sweep / bad} (ConfigError: " in report.stderr
 

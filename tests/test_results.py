@@ -1,7 +1,7 @@
 import json
 
 import pytest
-from helpers import run_cli
+from helpers import run_main
 
 from parce_bench.errors import CorruptArtifactError
 from parce_bench.run_folder import read_results, update_results
@@ -33,7 +33,7 @@ def test_a_corrupt_results_file_is_refused_and_kept(tmp_path, text, problem):
 @pytest.mark.slow
 def test_a_run_into_a_folder_with_a_corrupt_results_file_is_one_clear_line(tmp_path):
     (tmp_path / "results.json").write_text('{"status": "compl')
-    result = run_cli(
+    result = run_main(
         "task=evaluate",
         "profile=quick",
         "estimator=softmax",

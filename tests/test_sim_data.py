@@ -5,7 +5,7 @@ import json
 
 import numpy as np
 import pytest
-from helpers import run_cli
+from helpers import run_main
 from PIL import Image
 from sklearn.metrics import adjusted_rand_score
 
@@ -182,7 +182,7 @@ def test_too_few_images_for_the_split_are_refused_before_rendering(tmp_path, qui
 
 @pytest.mark.slow
 def test_task_data_prints_summary_and_writes_previews(tmp_path, quick_dataset):
-    result = run_cli(
+    result = run_main(
         "task=data",
         "profile=quick",
         f"hydra.run.dir={tmp_path}",
@@ -232,7 +232,7 @@ def test_evaluate_on_own_images_without_masks_leaves_out_only_the_regional_part(
         f"data_dir={data_dir}",
         f"hydra.run.dir={tmp_path / 'run'}",
     ]
-    result = run_cli(*command, cwd=tmp_path, timeout=600)
+    result = run_main(*command, cwd=tmp_path, timeout=600)
     assert result.returncode == 0, result.stderr[-2000:]
     assert f"data_dir={data_dir} has no OOD_masks/" in result.stderr
     results = json.loads((tmp_path / "run" / "results.json").read_text())
@@ -242,10 +242,10 @@ def test_evaluate_on_own_images_without_masks_leaves_out_only_the_regional_part(
     assert not (tmp_path / "run" / "regional.md").exists()
     assert results["data_dir_fingerprint"]
     # the same command over the same images is skipped; over edited images it runs again
-    again = run_cli(*command, cwd=tmp_path, timeout=600)
+    again = run_main(*command, cwd=tmp_path, timeout=600)
     assert again.returncode == 0 and "already holds a complete result" in again.stdout
     Image.fromarray(np.full((48, 64, 3), 70, np.uint8)).save(data_dir / "ID/dark/new.png")
-    edited = run_cli(*command, cwd=tmp_path, timeout=600)
+    edited = run_main(*command, cwd=tmp_path, timeout=600)
     assert edited.returncode == 0, edited.stderr[-2000:]
     assert "already holds a complete result" not in edited.stdout + edited.stderr
     rerun = json.loads((tmp_path / "run" / "results.json").read_text())
@@ -291,7 +291,7 @@ def test_an_unreadable_user_image_is_a_config_error_naming_it(
 def test_task_data_with_an_unreadable_image_is_one_clear_line(tmp_path):
     data_dir = _image_folder(tmp_path / "data")
     (data_dir / "ID/a/1.png").write_bytes(b"not an image")
-    result = run_cli("task=data", "profile=quick", f"data_dir={data_dir}", cwd=tmp_path)
+    result = run_main("task=data", "profile=quick", f"data_dir={data_dir}", cwd=tmp_path)
     assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr[-2000:]
     assert result.stderr.startswith(f"parce_bench: error: Cannot read image {data_dir}/ID/a/1.png")
 
