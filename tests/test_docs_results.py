@@ -3,6 +3,7 @@
 import importlib.util
 import json
 import shutil
+import sys
 from pathlib import Path
 
 import pytest
@@ -17,6 +18,7 @@ def _load(name: str):
     """A docs script as a module (docs/scripts is not a package)."""
     spec = importlib.util.spec_from_file_location(f"docs_{name}", SCRIPTS / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # a dataclass's string annotations are looked up there
     spec.loader.exec_module(module)
     return module
 
@@ -132,3 +134,58 @@ def test_add_run_keeps_the_chosen_sections(tmp_path):
     (run / "results.json").write_text(json.dumps(results | {"status": "running"}))
     with pytest.raises(SystemExit, match="finished runs only"):
         script.add_run("demo", "s1", run, None, root=tmp_path)
+
+
+def test_the_measurement_plan_has_every_committed_run_and_no_other():
+    """docs/scripts/measure.py reruns what the results pages show: the same names per group."""
+    measure = _load("measure")
+    planned = measure.plan(seeds=[0, 1, 2, 3, 4], study_seeds=[0, 3, 4])
+    for group in measure.GROUPS:
+        committed = {p.name for p in (ROOT / "docs/results/runs" / group).iterdir() if p.is_dir()}
+        assert {m.name for m in planned if m.group == group} == committed, group
+    runs = measure.runs(planned, measure.GROUPS, Path("/out"), ["profile=quick", "seed=9"])
+    served = [m for run in runs for m in run.measurements]
+    assert len(served) == len(planned) and len(runs) < len(planned)  # PaRCE's rows reuse runs
+    main_job = next(run for run in runs if run.folder == Path("/out/main_job/s0"))
+    assert {f"{m.group}/{m.name}" for m in main_job.measurements} >= {
+        "overall_estimators/parce_s0",
+        "regional_mappers/parce_s0",
+        "planners/trajectory_both_s0",
+    }
+    assert main_job.overrides[-2:] == ("profile=quick", "seed=9")  # --args replace a key
+    assert "seed=0" not in main_job.overrides
+    with pytest.raises(SystemExit, match="reads the run of main_job/s3, which is not planned"):
+        measure.runs(measure.plan([0], [3]), ["planners"], Path("/out"), [])
+
+
+@pytest.mark.integration
+def test_a_campaign_runs_then_skips_what_is_complete(tmp_path, models):
+    import subprocess
+    import sys
+
+    command = [sys.executable, str(SCRIPTS / "measure.py"), "--out", str(tmp_path)]
+    command += ["--groups", "heldout_trials", "--seeds", "0", "--study-seeds", "0", "--args"]
+    command += ["profile=quick", "scenario=astro1", "trials=1", "navigation.gif=false"]
+    first = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    assert first.returncode == 0, first.stdout + first.stderr
+    assert "[1/1] heldout_trials/trajectory_both_s0: done in" in first.stdout
+    run = tmp_path / "heldout_trials" / "trajectory_both_s0"
+    results = json.loads((run / "results.json").read_text())
+    assert results["status"] == "complete"
+    (trial,) = [json.loads(line) for line in (run / "trials.jsonl").read_text().splitlines()]
+    assert trial["seed"] == 10  # navigation.first_trial=10 of the plan, trials=1 of --args
+    again = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0 and "skipped (complete)" in again.stdout, again.stdout
+
+
+def test_a_run_is_done_only_with_a_complete_result_of_the_same_command(tmp_path):
+    measure = _load("measure")
+    run = measure.Run(tmp_path, ("task=navigate", "trials=1"), [])
+    assert not run.done  # an empty folder
+    (tmp_path / "results.json").write_text('{"status": "complete"}')
+    assert not run.done  # a complete result the campaign did not record
+    (tmp_path / measure.COMMAND_FILE).write_text("task=navigate\ntrials=1")
+    assert run.done
+    assert not measure.Run(tmp_path, ("task=navigate", "trials=2"), []).done
+    (tmp_path / "results.json").write_text('{"status": "failed"}')
+    assert not run.done

@@ -147,21 +147,14 @@ def add_run(
     return target
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--check", action="store_true", help="only report stale files")
-    parser.add_argument("--add", nargs=3, metavar=("GROUP", "NAME", "RUN"), help="add a run")
-    parser.add_argument("--sections", nargs="*", help="with --add: the sections to keep")
-    options = parser.parse_args()
-    check = options.check
-    if options.add:
-        group, name, run = options.add
-        print(f"{add_run(group, name, Path(run), options.sections).relative_to(ROOT)}: added")
-    stale = []
+def write_pages(check: bool = False) -> list[Path]:
+    """Write every generated page and the README blocks that are out of date (only list
+    them when ``check``); returns them."""
     try:
         pages = generated()
     except NoResultsError as error:  # e.g. a group folder with no run added yet
         raise SystemExit(str(error)) from None
+    stale = []
     for path, text in pages.items():
         if path.is_file() and path.read_text() == text:
             continue
@@ -171,7 +164,20 @@ def main() -> int:
     verb = "out of date" if check else "written"
     for path in stale:
         print(f"{path}: {verb}")
-    return 1 if check and stale else 0
+    return stale
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--check", action="store_true", help="only report stale files")
+    parser.add_argument("--add", nargs=3, metavar=("GROUP", "NAME", "RUN"), help="add a run")
+    parser.add_argument("--sections", nargs="*", help="with --add: the sections to keep")
+    options = parser.parse_args()
+    if options.add:
+        group, name, run = options.add
+        print(f"{add_run(group, name, Path(run), options.sections).relative_to(ROOT)}: added")
+    stale = write_pages(check=options.check)
+    return 1 if options.check and stale else 0
 
 
 if __name__ == "__main__":
