@@ -178,6 +178,34 @@ def test_a_campaign_runs_then_skips_what_is_complete(tmp_path, models):
     assert again.returncode == 0 and "skipped (complete)" in again.stdout, again.stdout
 
 
+@pytest.mark.integration
+@pytest.mark.slow
+def test_sigterm_ends_the_campaign_and_its_run_in_one_line(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    command = [sys.executable, str(SCRIPTS / "measure.py"), "--out", str(tmp_path)]
+    command += ["--groups", "heldout_trials", "--seeds", "0", "--study-seeds", "0", "--args"]
+    command += ["profile=quick", "scenario=astro1", "trials=5", "planner=baseline"]
+    command += ["navigation.fit_steps=200", "navigation.gif=false"]  # the baseline trains nothing
+    campaign = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    run = tmp_path / "heldout_trials" / "trajectory_both_s0"
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline:
+        if (run / "trials.jsonl").is_file() and (run / "trials.jsonl").read_text().strip():
+            break
+        assert campaign.poll() is None, campaign.communicate()
+        time.sleep(0.2)
+    campaign.send_signal(signal.SIGTERM)
+    stdout, stderr = campaign.communicate(timeout=120)
+    assert campaign.returncode == 143, stdout + stderr
+    assert stderr.strip() == "measure: terminated. Rerun the same command to go on."
+    results = json.loads((run / "results.json").read_text())
+    assert results["status"] == "failed" and results["error"] == "Terminated: terminated"
+
+
 def test_a_run_is_done_only_with_a_complete_result_of_the_same_command(tmp_path):
     measure = _load("measure")
     run = measure.Run(tmp_path, ("task=navigate", "trials=1"), [])

@@ -24,7 +24,8 @@ on one thread (``profile.training_threads=1 torch_threads=1``), so its networks 
 not depend on ``--jobs``. The main jobs run first: they build each training's dataset and
 networks, which the other runs of that seed load from the cache. A run whose folder holds a
 complete result of the same command is skipped, so the same command goes on where a stopped
-campaign ended.
+campaign ended. Ctrl-C or SIGTERM stops it: the runs in progress record themselves as
+terminated and keep their finished trials and cached artifacts.
 """
 
 from __future__ import annotations
@@ -32,8 +33,10 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import signal
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Iterable
 from concurrent.futures import ThreadPoolExecutor
@@ -189,25 +192,53 @@ def runs(
     return [run for run in owned.values() if run.measurements]
 
 
-def execute(run: Run, add: bool) -> str:
-    """Run ``run`` unless it is done, then add its measurements when ``add``; returns what
-    happened: ``skipped``, ``done in <s> s`` or ``FAILED ...``."""
-    if run.done:
-        outcome = "skipped (complete)"
-    else:
-        run.folder.mkdir(parents=True, exist_ok=True)
-        log = run.folder.with_suffix(".log")
-        start = time.monotonic()
-        with log.open("w") as output:
-            code = subprocess.run(run.command, stdout=output, stderr=subprocess.STDOUT).returncode
-        if code != 0:
-            return f"FAILED (exit {code}); see {log}"
-        (run.folder / COMMAND_FILE).write_text("\n".join(run.overrides))
-        outcome = f"done in {time.monotonic() - start:.0f} s"
-    if add:
-        for m in run.measurements:
-            add_run(m.group, m.name, run.folder, list(m.sections) if m.sections else None)
-    return outcome
+class Stopped(Exception):
+    """SIGTERM reached the campaign."""
+
+
+class Runner:
+    """Runs a campaign's runs, and ends the ones in progress when the campaign is stopped."""
+
+    def __init__(self, add: bool) -> None:
+        self.add = add
+        self.stopping = False
+        self._live: set[subprocess.Popen] = set()
+        self._lock = threading.Lock()
+
+    def execute(self, run: Run) -> str:
+        """Run ``run`` unless it is done, then add its measurements when ``add``; returns
+        what happened: ``skipped (complete)``, ``done in <s> s`` or ``FAILED ...``."""
+        if run.done:
+            outcome = "skipped (complete)"
+        elif self.stopping:
+            return "not started (stopping)"
+        else:
+            run.folder.mkdir(parents=True, exist_ok=True)
+            log = run.folder.with_suffix(".log")
+            start = time.monotonic()
+            with log.open("w") as output:
+                process = subprocess.Popen(run.command, stdout=output, stderr=subprocess.STDOUT)
+                with self._lock:
+                    self._live.add(process)
+                code = process.wait()
+                with self._lock:
+                    self._live.discard(process)
+            if code != 0:
+                return f"FAILED (exit {code}); see {log}"
+            (run.folder / COMMAND_FILE).write_text("\n".join(run.overrides))
+            outcome = f"done in {time.monotonic() - start:.0f} s"
+        if self.add:
+            for m in run.measurements:
+                add_run(m.group, m.name, run.folder, list(m.sections) if m.sections else None)
+        return outcome
+
+    def terminate(self) -> None:
+        """Start no more runs and pass SIGTERM on to those in progress, which record
+        themselves as terminated (their finished trials and artifacts are kept)."""
+        self.stopping = True
+        with self._lock:
+            for process in self._live:
+                process.send_signal(signal.SIGTERM)
 
 
 def main() -> int:
@@ -234,25 +265,36 @@ def main() -> int:
             print(f"{run.folder}{state}: {' '.join(run.overrides)}\n    for {served}")
         print(f"{len(planned)} runs for {sum(len(r.measurements) for r in planned)} rows")
         return 0
+    runner = Runner(options.add)
+
+    def stop(*_: object) -> None:
+        runner.terminate()
+        raise Stopped
+
+    signal.signal(signal.SIGTERM, stop)
     failed, start = [], time.monotonic()
     # the main jobs first: the other runs of a seed load the networks they train
     phases = [[r for r in planned if r.folder.parent.name == "main_job"]]
     phases.append([r for r in planned if r not in phases[0]])
     count = 0
+    pool = ThreadPoolExecutor(options.jobs)
     try:
-        with ThreadPoolExecutor(options.jobs) as pool:
-            for phase in phases:
-                futures = {pool.submit(execute, run, options.add): run for run in phase}
-                for future, run in futures.items():
-                    outcome = future.result()
-                    count += 1
-                    label = run.folder.relative_to(out)
-                    print(f"[{count}/{len(planned)}] {label}: {outcome}", flush=True)
-                    if outcome.startswith("FAILED"):
-                        failed.append(label)
-    except KeyboardInterrupt:
-        print("measure: interrupted. Rerun the same command to go on.", file=sys.stderr)
-        return 130
+        for phase in phases:
+            futures = {pool.submit(runner.execute, run): run for run in phase}
+            for future, run in futures.items():
+                outcome = future.result()
+                count += 1
+                label = run.folder.relative_to(out)
+                print(f"[{count}/{len(planned)}] {label}: {outcome}", flush=True)
+                if outcome.startswith("FAILED"):
+                    failed.append(label)
+    except (KeyboardInterrupt, Stopped) as error:
+        runner.stopping = True  # Ctrl-C reached the runs from the terminal already
+        pool.shutdown(wait=True, cancel_futures=True)
+        verb = "terminated" if isinstance(error, Stopped) else "interrupted"
+        print(f"measure: {verb}. Rerun the same command to go on.", file=sys.stderr)
+        return 143 if isinstance(error, Stopped) else 130
+    pool.shutdown()
     if options.add:
         write_pages()
     minutes = (time.monotonic() - start) / 60
