@@ -81,7 +81,6 @@ def run_main(
     *args: str,
     cwd: str | Path | None = None,
     env: dict[str, str] | None = None,
-    timeout: float | None = None,
 ) -> subprocess.CompletedProcess:
     """Run the command line's entry point (:func:`parce_bench.app.main`) in this process, as
     :func:`run_cli` runs it in a new one, and return the same kind of result.
@@ -90,8 +89,7 @@ def run_main(
     process starts or ends (signals, start-up, installed plugins): it skips the seconds a new
     interpreter takes to import torch and Hydra. The process state is put back afterwards
     (:func:`restored_process_state`). An exception that escapes ``main`` is printed to the
-    captured stderr with exit status 1, as Python would. ``timeout`` is accepted, so that the
-    call reads as :func:`run_cli`'s, and ignored.
+    captured stderr with exit status 1, as Python would.
     """
     import io
     import os

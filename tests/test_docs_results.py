@@ -206,6 +206,23 @@ def test_sigterm_ends_the_campaign_and_its_run_in_one_line(tmp_path):
     assert results["status"] == "failed" and results["error"] == "Terminated: terminated"
 
 
+@pytest.mark.integration
+def test_a_bad_override_for_every_run_is_one_line_before_any_run(tmp_path):
+    import subprocess
+    import sys
+
+    command = [sys.executable, str(SCRIPTS / "measure.py"), "--out", str(tmp_path)]
+    command += ["--groups", "heldout_trials", "--seeds", "0", "--study-seeds", "0"]
+    result = subprocess.run(
+        [*command, "--args", "profile.image_height=50"], capture_output=True, text=True
+    )
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert result.stderr.startswith("measure: error: Image size 50×128 does not fit")
+    assert "(in the run heldout_trials/trajectory_both_s0)" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert not any(tmp_path.iterdir())  # no run started
+
+
 def test_a_run_is_done_only_with_a_complete_result_of_the_same_command(tmp_path):
     measure = _load("measure")
     run = measure.Run(tmp_path, ("task=navigate", "trials=1"), [])
@@ -216,4 +233,6 @@ def test_a_run_is_done_only_with_a_complete_result_of_the_same_command(tmp_path)
     assert run.done
     assert not measure.Run(tmp_path, ("task=navigate", "trials=2"), []).done
     (tmp_path / "results.json").write_text('{"status": "failed"}')
+    assert not run.done
+    (tmp_path / "results.json").write_text('{"status": "compl')  # a torn write
     assert not run.done

@@ -100,7 +100,6 @@ def test_task_evaluate_through_the_command_line(tmp_path, models, quick_dataset,
         "mapper=padim",
         "torch_threads=1",
         f"hydra.run.dir={tmp_path}",
-        timeout=300,
     )
     assert result.returncode == 0, result.stderr[-2000:]
     assert "C–O AUROC" in result.stdout and "ID–U AUROC" in result.stdout

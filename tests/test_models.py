@@ -213,7 +213,6 @@ def test_task_train_prints_accuracy_and_misclassified(tmp_path, models):
         "task=train",
         "profile=quick",
         f"hydra.run.dir={tmp_path}",
-        timeout=300,
     )
     assert result.returncode == 0, result.stderr[-2000:]
     assert "test images misclassified" in result.stdout

@@ -200,7 +200,6 @@ def _navigate(folder, *overrides):
         "navigation.fit_steps=200",
         f"hydra.run.dir={folder}",
         *overrides,
-        timeout=300,
     )
 
 
@@ -290,7 +289,7 @@ def test_ctrl_c_is_one_line_and_the_rerun_goes_on(tmp_path):
     assert results["status"] == "failed" and results["error"] == "KeyboardInterrupt: interrupted"
     kept = len(log.read_text().splitlines())
     assert 1 <= kept < 3
-    again = run_main(*args, timeout=300)
+    again = run_main(*args)
     assert again.returncode == 0, again.stderr[-2000:]
     assert len(log.read_text().splitlines()) == 3  # only the missing trials ran
     assert json.loads((run / "results.json").read_text())["status"] == "complete"
@@ -484,7 +483,6 @@ def test_the_baseline_builds_no_dataset_or_model(tmp_path, quick_profile):
         "navigation.plots=false",
         f"hydra.run.dir={tmp_path / 'run'}",
         env={**os.environ, "PARCE_BENCH_CACHE": str(cache)},
-        timeout=300,
     )
     assert result.returncode == 0, result.stderr[-2000:]
     assert sorted(p.name for p in cache.iterdir()) == ["dynamics"]  # no dataset, no models

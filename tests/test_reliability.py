@@ -45,7 +45,7 @@ def test_sigterm_is_one_line_the_folder_says_terminated_and_the_rerun_goes_on(tm
     _wait_for_trial(log, process)
 
     # a second run on the same folder meanwhile is refused, naming the folder and holder
-    second = run_main(*args, timeout=300)
+    second = run_main(*args)
     assert second.returncode == 2, second.stderr[-2000:]
     refusal = [line for line in second.stderr.splitlines() if "error" in line]
     assert refusal == [
@@ -65,7 +65,7 @@ def test_sigterm_is_one_line_the_folder_says_terminated_and_the_rerun_goes_on(tm
     kept = len(log.read_text().splitlines())
     assert 1 <= kept < 5
 
-    again = run_main(*args, timeout=300)
+    again = run_main(*args)
     assert again.returncode == 0, again.stderr[-2000:]
     assert f"resuming: {kept} of 5 trials done" in again.stdout + again.stderr
     assert len(log.read_text().splitlines()) == 5  # only the missing trials ran
@@ -118,7 +118,7 @@ def test_the_command_refuses_an_unwritable_run_folder_before_hydra(tmp_path, imm
     blocker = tmp_path / "file"
     blocker.write_text("x")
     for folder in (blocker / "run", immutable_folder / "run"):
-        result = run_main("task=data", "profile=quick", f"hydra.run.dir={folder}", timeout=120)
+        result = run_main("task=data", "profile=quick", f"hydra.run.dir={folder}")
         assert result.returncode == 2, result.stderr[-2000:]
         assert result.stderr.startswith(f"parce_bench: error: hydra.run.dir={folder} cannot be")
         assert len(result.stderr.strip().splitlines()) == 1
@@ -178,7 +178,6 @@ def test_a_fit_error_in_one_sweep_job_leaves_the_others_running(tmp_path):
         "mapper.channels=100000,50",
         f"hydra.sweep.dir={sweep}",
         "hydra.launcher.n_jobs=1",
-        timeout=900,
     )
     assert result.returncode == 0, result.stderr[-3000:]
     assert "Traceback" not in result.stderr
@@ -189,7 +188,7 @@ def test_a_fit_error_in_one_sweep_job_leaves_the_others_running(tmp_path):
     bad, good = common.format("mapper.channels=100000"), common.format("mapper.channels=50")
     assert statuses == {bad: "failed", good: "complete"}
     assert "this sweep job failed and is left out of task=report" in result.stderr
-    report = run_main("task=report", f"sweep_dir={sweep}", timeout=300)
+    report = run_main("task=report", f"sweep_dir={sweep}")
     assert report.returncode == 0, report.stderr[-2000:]
     assert f"Left out 1 failed job(s): {sweep / bad} (ConfigError: " in report.stderr
 

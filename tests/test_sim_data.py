@@ -186,7 +186,6 @@ def test_task_data_prints_summary_and_writes_previews(tmp_path, quick_dataset):
         "task=data",
         "profile=quick",
         f"hydra.run.dir={tmp_path}",
-        timeout=300,
     )
     assert result.returncode == 0, result.stderr[-2000:]
     assert "unfamiliar pixel share" in result.stdout and "dark_crater" in result.stdout
@@ -232,7 +231,7 @@ def test_evaluate_on_own_images_without_masks_leaves_out_only_the_regional_part(
         f"data_dir={data_dir}",
         f"hydra.run.dir={tmp_path / 'run'}",
     ]
-    result = run_main(*command, cwd=tmp_path, timeout=600)
+    result = run_main(*command, cwd=tmp_path)
     assert result.returncode == 0, result.stderr[-2000:]
     assert f"data_dir={data_dir} has no OOD_masks/" in result.stderr
     results = json.loads((tmp_path / "run" / "results.json").read_text())
@@ -242,10 +241,10 @@ def test_evaluate_on_own_images_without_masks_leaves_out_only_the_regional_part(
     assert not (tmp_path / "run" / "regional.md").exists()
     assert results["data_dir_fingerprint"]
     # the same command over the same images is skipped; over edited images it runs again
-    again = run_main(*command, cwd=tmp_path, timeout=600)
+    again = run_main(*command, cwd=tmp_path)
     assert again.returncode == 0 and "already holds a complete result" in again.stdout
     Image.fromarray(np.full((48, 64, 3), 70, np.uint8)).save(data_dir / "ID/dark/new.png")
-    edited = run_main(*command, cwd=tmp_path, timeout=600)
+    edited = run_main(*command, cwd=tmp_path)
     assert edited.returncode == 0, edited.stderr[-2000:]
     assert "already holds a complete result" not in edited.stdout + edited.stderr
     rerun = json.loads((tmp_path / "run" / "results.json").read_text())

@@ -22,9 +22,10 @@ A measurement whose numbers another one's run already holds (PaRCE's overall and
 rows are the main job's) adds that run rather than running again. Every run trains and infers
 on one thread (``profile.training_threads=1 torch_threads=1``), so its networks and numbers do
 not depend on ``--jobs``. The main jobs run first: they build each training's dataset and
-networks, which the other runs of that seed load from the cache. A run whose folder holds a
-complete result of the same command is skipped, so the same command goes on where a stopped
-campaign ended. Ctrl-C or SIGTERM stops it: the runs in progress record themselves as
+networks, which the other runs of that seed load from the cache. Before any run starts, every
+run's overrides get the command line's own checks, so a bad ``--args`` is one line and no
+run. A run whose folder holds a complete result of the same command is skipped, so the same
+command goes on where a stopped campaign ended. Ctrl-C or SIGTERM stops it: the runs in progress record themselves as
 terminated and keep their finished trials and cached artifacts.
 """
 
@@ -166,7 +167,10 @@ class Run:
         record, results = self.folder / COMMAND_FILE, self.folder / "results.json"
         if not (record.is_file() and results.is_file()):
             return False
-        complete = json.loads(results.read_text()).get("status") == "complete"
+        try:
+            complete = json.loads(results.read_text()).get("status") == "complete"
+        except ValueError:  # not JSON: the run itself says so, in one line, when it reruns
+            return False
         return complete and record.read_text().split("\n") == list(self.overrides)
 
 
@@ -190,6 +194,20 @@ def runs(
             )
         owned[owner].measurements.append(m)
     return [run for run in owned.values() if run.measurements]
+
+
+def check_runs(planned: list[Run]) -> str | None:
+    """The command line's own check of each run's overrides (names, keys, values), before
+    any run starts: a bad ``--args`` would otherwise fail every run in turn. The first
+    error, naming the run, or None."""
+    from parce_bench.app import check_overrides, check_sweep_values, register_configs
+
+    register_configs()
+    for run in planned:
+        error = check_overrides(list(run.overrides)) or check_sweep_values(list(run.overrides))
+        if error is not None:
+            return f"{error} (in the run {run.folder.parent.name}/{run.folder.name})"
+    return None
 
 
 class Stopped(Exception):
@@ -258,6 +276,10 @@ def main() -> int:
         parser.error("--out FOLDER is needed to run the campaign (or give --dry-run)")
     out = (options.out or Path("<out>")).absolute()
     planned = runs(plan(options.seeds, options.study_seeds), options.groups, out, options.args)
+    error = check_runs(planned)
+    if error is not None:
+        print(f"measure: error: {error}", file=sys.stderr)
+        return 2
     if options.dry_run:
         for run in planned:
             served = ", ".join(f"{m.group}/{m.name}" for m in run.measurements)
