@@ -86,6 +86,26 @@ def test_script_without_runs_leaves_the_readme(tmp_path):
     assert out == {tmp_path / "README.md": (ROOT / "README.md").read_text()}
 
 
+def test_the_paper_block_puts_the_papers_numbers_beside_the_named_cells(tmp_path):
+    runs = tmp_path / "docs" / "results" / "runs" / "demo"
+    for seed, auroc in ((0, 0.7), (1, 0.9)):
+        (runs / f"s{seed}").mkdir(parents=True)
+        (runs / f"s{seed}" / "results.json").write_text(json.dumps(_evaluated(seed, auroc)))
+    row = {"quantity": "C–O AUROC", "paper": 0.99, "group": "demo", "table": "overall"}
+    row |= {"row": {"Estimator": "parce"}, "column": "C–O AUROC"}
+    paper = tmp_path / "docs" / "results" / "paper.json"
+    paper.write_text(json.dumps({"rows": [row]}))
+    (tmp_path / "README.md").write_text(
+        "<!-- results:paper:start -->\n<!-- results:paper:end -->\n"
+    )
+    readme = _script().generated(tmp_path)[tmp_path / "README.md"]
+    line = "| C–O AUROC | 0.99 | 0.800 | 0.700–0.900 | 2 | [demo](docs/results/demo.md) |"
+    assert line in readme.splitlines()
+    paper.write_text(json.dumps({"rows": [row | {"row": {"Estimator": "knn"}}]}))
+    with pytest.raises(SystemExit, match="names demo/overall row .*knn.*: 0 rows, not one"):
+        _script().generated(tmp_path)
+
+
 def _images_script():
     return _load("images")
 

@@ -25,8 +25,8 @@ not depend on ``--jobs``. The main jobs run first: they build each training's da
 networks, which the other runs of that seed load from the cache. Before any run starts, every
 run's overrides get the command line's own checks, so a bad ``--args`` is one line and no
 run. A run whose folder holds a complete result of the same command is skipped, so the same
-command goes on where a stopped campaign ended. Ctrl-C or SIGTERM stops it: the runs in progress record themselves as
-terminated and keep their finished trials and cached artifacts.
+command goes on where a stopped campaign ended. Ctrl-C or SIGTERM stops it: the runs in
+progress record themselves as terminated and keep their finished trials and cached artifacts.
 """
 
 from __future__ import annotations

@@ -10,7 +10,9 @@ the runs are (commit, commands, machine) and heads the generated page. The table
 ``task=report``'s code (``parce_bench.report.sweep.comparison_tables``), so a row pooled over
 trainings shows their mean, how many and their range. ``docs/results/<group>.md`` gets every
 table; the README's block between ``<!-- results:<group>:start -->`` and
-``<!-- results:<group>:end -->`` gets the headline tables (:data:`HEADLINE`).
+``<!-- results:<group>:end -->`` gets the headline tables (:data:`HEADLINE`), and the block
+``<!-- results:paper:start -->`` … ``end`` the paper's numbers (``docs/results/paper.json``)
+beside the cells of these tables that measure the same thing.
 Each page ends with a *per training* table: one row per run, with its seed, its classifier's
 test accuracy and what it learned, so that a calibration ending on a grid edge in any one
 training shows. ``tests/test_docs_results.py`` checks that both are what this script
@@ -27,10 +29,13 @@ import sys
 from pathlib import Path
 
 from parce_bench.report.sweep import NoResultsError, collect_runs, comparison_tables
+from parce_bench.report.tables import Table
 from parce_bench.tasks.pipeline import STAGES
 
 ROOT = Path(__file__).resolve().parents[2]
 README = ROOT / "README.md"
+#: The paper's numbers and which table cell of ours each compares with.
+PAPER = Path("docs") / "results" / "paper.json"
 #: The tables a README block shows; docs/results/<group>.md has all of them.
 HEADLINE = ("overall", "regional", "overall_novel", "regional_novel", "navigation")
 
@@ -103,16 +108,76 @@ def per_training_table(runs: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _cell(tables: dict[str, dict[str, Table]], item: dict) -> tuple[Table, list, list[str]]:
+    """The table, row and columns a paper.json row names; a one-line error if it has none."""
+    where = f"{item['group']}/{item['table']} row {item['row']}"
+    table = tables.get(item["group"], {}).get(item["table"])
+    if table is None:
+        raise SystemExit(f"{PAPER}: {item['quantity']!r} names {where}, which no run holds.")
+    columns = item["column"] if isinstance(item["column"], list) else [item["column"]]
+    missing = [c for c in columns if c not in table.columns]
+    rows = [
+        row
+        for row in table.rows
+        if all(row[table.columns.index(k)] == v for k, v in item["row"].items())
+    ]
+    if missing or len(rows) != 1:
+        problem = f"no column {missing}" if missing else f"{len(rows)} rows"
+        raise SystemExit(f"{PAPER}: {item['quantity']!r} names {where}: {problem}, not one.")
+    return table, rows[0], columns
+
+
+def paper_table(tables: dict[str, dict[str, Table]], root: Path = ROOT) -> str:
+    """The paper's numbers beside ours: each row of paper.json with the cell it names, the
+    range over trainings where the table has one (``<column> range``) and the page."""
+    spec = json.loads((root / PAPER).read_text())
+    lines = [
+        "| Quantity | Paper | This benchmark | Range over trainings | Trainings | Results |",
+        "|---|---|---|---|---|---|",
+    ]
+    for item in spec["rows"]:
+        table, row, columns = _cell(tables, item)
+
+        def cell(column: str, table: Table = table, row: list = row) -> str:
+            value = row[table.columns.index(column)]
+            return "--" if value is None else f"{value:.{table.digits}f}"
+
+        def spread(column: str, table: Table = table, row: list = row) -> str:
+            name = f"{column} range"
+            value = row[table.columns.index(name)] if name in table.columns else None
+            return value or "--"
+
+        paper = item["paper"] if isinstance(item["paper"], list) else [item["paper"]]
+        trainings = row[table.columns.index("Trainings")] if "Trainings" in table.columns else None
+        group = item["group"]
+        lines.append(
+            "| "
+            + " | ".join(
+                [
+                    item["quantity"],
+                    " / ".join(f"{v:g}" for v in paper),
+                    " / ".join(cell(c) for c in columns),
+                    " / ".join(spread(c) for c in columns),
+                    str(trainings or "--"),
+                    f"[{group}](docs/results/{group}.md)",
+                ]
+            )
+            + " |"
+        )
+    return "\n".join(lines) + "\n"
+
+
 def generated(root: Path = ROOT) -> dict[Path, str]:
     """Path → the text it should hold: each group's page and the README with its blocks."""
     runs_root = root / "docs" / "results" / "runs"
     readme = (root / "README.md").read_text()
     out: dict[Path, str] = {}
+    tables_by_group: dict[str, dict[str, Table]] = {}
     groups = sorted(p for p in runs_root.iterdir() if p.is_dir()) if runs_root.is_dir() else []
     for folder in groups:
         group = folder.name
         runs = collect_runs(folder)
-        tables = comparison_tables(runs)
+        tables = tables_by_group[group] = comparison_tables(runs)
         source = f"docs/results/runs/{group}"
         note = f"<!-- generated by docs/scripts/results_tables.py from {source}; do not edit -->\n"
         about = folder / "about.md"  # the runs' provenance: commit, commands, machine
@@ -124,6 +189,11 @@ def generated(root: Path = ROOT) -> dict[Path, str]:
         block = _block(group).search(readme)
         if block:
             readme = readme[: block.start(2)] + headline + "\n" + readme[block.end(2) :]
+    block = _block("paper").search(readme)
+    if block and (root / PAPER).is_file():
+        readme = (
+            readme[: block.start(2)] + paper_table(tables_by_group, root) + readme[block.end(2) :]
+        )
     out[root / "README.md"] = readme
     return out
 
