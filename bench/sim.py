@@ -1,7 +1,7 @@
 """Simulator speed: render time per frame, physics real-time factor, dataset images per second.
 
     python bench/sim.py [--frames 40] [--episode-s 90] [--images 120]
-    python bench/sim.py --baseline 27701ba [--sizes 96x128 240x320] [--rounds 3]
+    python bench/sim.py --baseline 27701ba [--sizes 48x64 240x320] [--rounds 3]
 
 Every figure is printed beside a baseline measured in the same run on the same machine (so
 the ratios, not the absolute numbers, carry over between machines):
@@ -33,7 +33,7 @@ import pybullet_data
 from baseline_checkout import baseline_checkout, head_commit
 from pybullet_utils.bullet_client import BulletClient
 
-from parce_bench.camera import CameraModel
+from parce_bench.camera import DEFAULT_IMAGE_SIZE, CameraModel
 from parce_bench.sim import make_env
 from parce_bench.sim.dataset import DatasetGenerator, GenerationConfig
 from parce_bench.sim.native_output import native_output_silenced
@@ -200,7 +200,9 @@ def main() -> None:
     parser.add_argument("--episode-s", type=float, default=90.0)
     parser.add_argument("--images", type=int, default=120)
     parser.add_argument("--baseline", help="compare render time with this commit")
-    parser.add_argument("--sizes", nargs="*", type=image_size_arg, default=[(96, 128), (240, 320)])
+    parser.add_argument(
+        "--sizes", nargs="*", type=image_size_arg, default=[DEFAULT_IMAGE_SIZE, (240, 320)]
+    )
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--render-block", nargs=3, type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()

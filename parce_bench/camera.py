@@ -20,6 +20,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+#: The default image size ``(height, width)`` of every camera, simulator and profile: the
+#: default profile's, chosen by measuring the regional map's ground-level detection against
+#: the first run's time (docs/results/image_size.md).
+DEFAULT_IMAGE_SIZE = (48, 64)
+
 
 @dataclass(frozen=True)
 class CameraModel:
@@ -38,8 +43,8 @@ class CameraModel:
             frame taken while the rover stood on a slope (:mod:`planners.projection`).
     """
 
-    width: int = 128
-    height: int = 96
+    width: int = DEFAULT_IMAGE_SIZE[1]
+    height: int = DEFAULT_IMAGE_SIZE[0]
     fov_y_deg: float = 60.0
     near: float = 0.05
     far: float = 60.0

@@ -6,6 +6,7 @@ import dataclasses
 from dataclasses import dataclass
 from importlib import resources
 
+from parce_bench.camera import DEFAULT_IMAGE_SIZE
 from parce_bench.config import preset_names, to_dataclass
 from parce_bench.errors import ConfigError, UnknownNameError, unknown_name_message
 from parce_bench.params import Checked, bounded
@@ -70,8 +71,8 @@ class ProfileConfig(Checked):
     # conf/profile/default.yaml holds the same values (a test checks it): they fill in the
     # keys a profile leaves out, so ProfileConfig() and profile=default are one profile.
     name: str = "default"
-    image_height: int = bounded(96, ge=32, le=4096)
-    image_width: int = bounded(128, ge=32, le=4096)
+    image_height: int = bounded(DEFAULT_IMAGE_SIZE[0], ge=32, le=4096)
+    image_width: int = bounded(DEFAULT_IMAGE_SIZE[1], ge=32, le=4096)
     id_images: int = bounded(4000, ge=1, le=1_000_000)
     ood_images: int = bounded(800, ge=1, le=1_000_000)
     novel_images: int = bounded(200, ge=0, le=1_000_000)

@@ -35,6 +35,7 @@ from functools import lru_cache
 import numpy as np
 import pybullet as p
 
+from parce_bench.camera import DEFAULT_IMAGE_SIZE
 from parce_bench.errors import unknown_name_message
 from parce_bench.sim import meshes as m
 from parce_bench.sim.meshes import Mesh
@@ -969,8 +970,8 @@ class ObjectView:
 def render_objects(
     kinds: Sequence[str] | None = None,
     variants: int | Sequence[str] = 2,
-    height: int = 96,
-    width: int = 128,
+    height: int = DEFAULT_IMAGE_SIZE[0],
+    width: int = DEFAULT_IMAGE_SIZE[1],
     yaw_deg: float = 210.0,
     render=None,
     sun_direction: Sequence[float] | None = None,

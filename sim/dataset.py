@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 from tqdm.auto import tqdm
 
-from parce_bench.camera import CameraModel
+from parce_bench.camera import DEFAULT_IMAGE_SIZE, CameraModel
 from parce_bench.imageset import OOD_LABEL, ImageSet
 from parce_bench.sim.assets import (
     MAIN_KINDS,
@@ -77,8 +77,8 @@ class GenerationConfig:
         terrain, render: the world's shape and light.
     """
 
-    image_height: int = 96
-    image_width: int = 128
+    image_height: int = DEFAULT_IMAGE_SIZE[0]
+    image_width: int = DEFAULT_IMAGE_SIZE[1]
     id_images: int = 4000
     ood_images: int = 800
     seed: int = 0

@@ -29,7 +29,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from parce_bench.camera import CameraModel
+from parce_bench.camera import DEFAULT_IMAGE_SIZE, CameraModel
 from parce_bench.errors import ConfigError
 from parce_bench.params import check_field_types
 from parce_bench.sim.rendering import Frame, RenderConfig, object_mask
@@ -69,8 +69,8 @@ class SimConfig:
         terrain, render, rover: the world's shape, the renderer's light, the drive.
     """
 
-    image_height: int = 96
-    image_width: int = 128
+    image_height: int = DEFAULT_IMAGE_SIZE[0]
+    image_width: int = DEFAULT_IMAGE_SIZE[1]
     camera_every: int | None = 1
     physics_hz: int = 50
     gravity: float = 9.81

@@ -143,7 +143,8 @@ def test_profiles_validate():
     with pytest.raises(ConfigError, match=r"profile.image_height must be in \[32, 4096\], got 8"):
         to_dataclass({"image_height": 8}, ProfileConfig, "profile")
     with pytest.raises(ConfigError, match="50×128 does not fit the conv stack"):
-        to_dataclass({"image_height": 50}, ProfileConfig, "profile")  # before any rendering
+        # before any rendering
+        to_dataclass({"image_height": 50, "image_width": 128}, ProfileConfig, "profile")
     with pytest.raises(ConfigError, match="Unknown key"):
         to_dataclass(OmegaConf.create({"epoch": 3}), ProfileConfig, "profile")
     with pytest.raises(ConfigError, match="Bad value"):

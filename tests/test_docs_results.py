@@ -179,13 +179,14 @@ def test_the_measurement_plan_has_every_committed_run_and_no_other():
 
 
 @pytest.mark.integration
-def test_a_campaign_runs_then_skips_what_is_complete(tmp_path, models):
+def test_a_campaign_runs_then_skips_what_is_complete(tmp_path):
     import subprocess
     import sys
 
     command = [sys.executable, str(SCRIPTS / "measure.py"), "--out", str(tmp_path)]
     command += ["--groups", "heldout_trials", "--seeds", "0", "--study-seeds", "0", "--args"]
-    command += ["profile=quick", "scenario=astro1", "trials=1", "navigation.gif=false"]
+    command += ["profile=quick", "scenario=astro1", "trials=1", "planner=baseline"]
+    command += ["navigation.fit_steps=200", "navigation.gif=false"]  # the baseline trains nothing
     first = subprocess.run(command, capture_output=True, text=True, timeout=600)
     assert first.returncode == 0, first.stdout + first.stderr
     assert "[1/1] heldout_trials/trajectory_both_s0: done in" in first.stdout
@@ -237,7 +238,8 @@ def test_a_bad_override_for_every_run_is_one_line_before_any_run(tmp_path):
         [*command, "--args", "profile.image_height=50"], capture_output=True, text=True
     )
     assert result.returncode == 2, result.stdout + result.stderr
-    assert result.stderr.startswith("measure: error: Image size 50×128 does not fit")
+    assert result.stderr.startswith("measure: error: Image size 50×")
+    assert "does not fit" in result.stderr
     assert "(in the run heldout_trials/trajectory_both_s0)" in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
     assert not any(tmp_path.iterdir())  # no run started

@@ -60,11 +60,12 @@ def test_a_mirrored_mesh_stays_outward():
 
 @pytest.fixture(scope="module")
 def flat_scene():
-    """A plain ground plane in its own client, and the default camera (96 × 128) on it."""
+    """A plain ground plane in its own client, and a 96×128 camera on it (four times the
+    default's pixels, so that the smallest variant covers enough of them to check)."""
     client = BulletClient(connection_mode=p.DIRECT)
     ground = client.createMultiBody(0, client.createCollisionShape(p.GEOM_PLANE))
     client.changeVisualShape(ground, -1, rgbaColor=[0.12, 0.12, 0.12, 1], textureUniqueId=-1)
-    camera = CameraModel()
+    camera = CameraModel(width=128, height=96)
     yield client, ground, camera
     client.disconnect()
 

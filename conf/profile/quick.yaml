@@ -1,8 +1,6 @@
-# Tiny sizes for tests and smoke runs (a few minutes end to end). The keys not listed keep
-# parce_bench.profile.ProfileConfig's defaults.
+# Few images and epochs for tests and smoke runs (a few minutes end to end). The keys not
+# listed keep parce_bench.profile.ProfileConfig's defaults.
 name: quick
-image_height: 48
-image_width: 64
 id_images: 480
 ood_images: 96
 novel_images: 24

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from parce_bench.camera import CameraModel
+from parce_bench.camera import DEFAULT_IMAGE_SIZE, CameraModel
 from parce_bench.sim.assets import OBJECT_KINDS
 from parce_bench.sim.rendering import RenderConfig, pixel_classes
 from parce_bench.sim.terrain import CLASS_NAMES, TerrainConfig, generate_terrain
@@ -110,7 +110,10 @@ def main() -> None:
     IMAGES.mkdir(parents=True, exist_ok=True)
     world = World(generate_terrain(TerrainConfig(), WORLD_SEED), RenderConfig())
     try:
-        for (height, width), name in (((96, 128), "world.png"), ((240, 320), "world_240x320.png")):
+        for (height, width), name in (
+            (DEFAULT_IMAGE_SIZE, "world.png"),
+            ((240, 320), "world_240x320.png"),
+        ):
             camera = CameraModel(width=width, height=height)
             rng = np.random.default_rng(args.seed)
             views = class_views(world, camera, rng) + object_views(world, camera)
