@@ -33,7 +33,7 @@ import pybullet_data
 from baseline_checkout import baseline_checkout, head_commit
 from pybullet_utils.bullet_client import BulletClient
 
-from parce_bench.camera import DEFAULT_IMAGE_SIZE, CameraModel
+from parce_bench.camera import CameraModel
 from parce_bench.sim import make_env
 from parce_bench.sim.dataset import DatasetGenerator, GenerationConfig
 from parce_bench.sim.native_output import native_output_silenced
@@ -200,8 +200,14 @@ def main() -> None:
     parser.add_argument("--episode-s", type=float, default=90.0)
     parser.add_argument("--images", type=int, default=120)
     parser.add_argument("--baseline", help="compare render time with this commit")
+    # the default camera's size and the paper's; this file also runs under the baseline's
+    # code (--render-block), so it reads the default from the camera, not a newer constant
+    default = CameraModel()
     parser.add_argument(
-        "--sizes", nargs="*", type=image_size_arg, default=[DEFAULT_IMAGE_SIZE, (240, 320)]
+        "--sizes",
+        nargs="*",
+        type=image_size_arg,
+        default=[(default.height, default.width), (240, 320)],
     )
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--render-block", nargs=3, type=int, help=argparse.SUPPRESS)
