@@ -178,15 +178,22 @@ def test_the_measurement_plan_has_every_committed_run_and_no_other():
         measure.runs(measure.plan([0], [3]), ["planners"], Path("/out"), [])
 
 
+def _heldout_campaign(out: Path, *args: str) -> list[str]:
+    """measure.py over the held-out-trials group of seed 0 into ``out``, ``--args`` ``args``."""
+    command = [sys.executable, str(SCRIPTS / "measure.py"), "--out", str(out)]
+    return command + ["--groups", "heldout_trials", "--seeds", "0", "--study-seeds", "0", *args]
+
+
+#: --args of a campaign that drives the baseline in astro1: it trains nothing.
+BASELINE_RUN = ("profile=quick", "scenario=astro1", "planner=baseline", "navigation.fit_steps=200")
+BASELINE_RUN += ("navigation.gif=false",)
+
+
 @pytest.mark.integration
 def test_a_campaign_runs_then_skips_what_is_complete(tmp_path):
     import subprocess
-    import sys
 
-    command = [sys.executable, str(SCRIPTS / "measure.py"), "--out", str(tmp_path)]
-    command += ["--groups", "heldout_trials", "--seeds", "0", "--study-seeds", "0", "--args"]
-    command += ["profile=quick", "scenario=astro1", "trials=1", "planner=baseline"]
-    command += ["navigation.fit_steps=200", "navigation.gif=false"]  # the baseline trains nothing
+    command = _heldout_campaign(tmp_path, "--args", *BASELINE_RUN, "trials=1")
     first = subprocess.run(command, capture_output=True, text=True, timeout=600)
     assert first.returncode == 0, first.stdout + first.stderr
     assert "[1/1] heldout_trials/trajectory_both_s0: done in" in first.stdout
@@ -204,13 +211,9 @@ def test_a_campaign_runs_then_skips_what_is_complete(tmp_path):
 def test_sigterm_ends_the_campaign_and_its_run_in_one_line(tmp_path):
     import signal
     import subprocess
-    import sys
     import time
 
-    command = [sys.executable, str(SCRIPTS / "measure.py"), "--out", str(tmp_path)]
-    command += ["--groups", "heldout_trials", "--seeds", "0", "--study-seeds", "0", "--args"]
-    command += ["profile=quick", "scenario=astro1", "trials=5", "planner=baseline"]
-    command += ["navigation.fit_steps=200", "navigation.gif=false"]  # the baseline trains nothing
+    command = _heldout_campaign(tmp_path, "--args", *BASELINE_RUN, "trials=5")
     campaign = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     run = tmp_path / "heldout_trials" / "trajectory_both_s0"
     deadline = time.monotonic() + 240
@@ -230,13 +233,9 @@ def test_sigterm_ends_the_campaign_and_its_run_in_one_line(tmp_path):
 @pytest.mark.integration
 def test_a_bad_override_for_every_run_is_one_line_before_any_run(tmp_path):
     import subprocess
-    import sys
 
-    command = [sys.executable, str(SCRIPTS / "measure.py"), "--out", str(tmp_path)]
-    command += ["--groups", "heldout_trials", "--seeds", "0", "--study-seeds", "0"]
-    result = subprocess.run(
-        [*command, "--args", "profile.image_height=50"], capture_output=True, text=True
-    )
+    command = _heldout_campaign(tmp_path, "--args", "profile.image_height=50")
+    result = subprocess.run(command, capture_output=True, text=True)
     assert result.returncode == 2, result.stdout + result.stderr
     assert result.stderr.startswith("measure: error: Image size 50×")
     assert "does not fit" in result.stderr

@@ -137,33 +137,19 @@ def paper_table(tables: dict[str, dict[str, Table]], root: Path = ROOT) -> str:
     ]
     for item in spec["rows"]:
         table, row, columns = _cell(tables, item)
-
-        def cell(column: str, table: Table = table, row: list = row) -> str:
-            value = row[table.columns.index(column)]
-            return "--" if value is None else f"{value:.{table.digits}f}"
-
-        def spread(column: str, table: Table = table, row: list = row) -> str:
-            name = f"{column} range"
-            value = row[table.columns.index(name)] if name in table.columns else None
-            return value or "--"
-
+        value = dict(zip(table.columns, row, strict=True))
         paper = item["paper"] if isinstance(item["paper"], list) else [item["paper"]]
-        trainings = row[table.columns.index("Trainings")] if "Trainings" in table.columns else None
-        group = item["group"]
-        lines.append(
-            "| "
-            + " | ".join(
-                [
-                    item["quantity"],
-                    " / ".join(f"{v:g}" for v in paper),
-                    " / ".join(cell(c) for c in columns),
-                    " / ".join(spread(c) for c in columns),
-                    str(trainings or "--"),
-                    f"[{group}](docs/results/{group}.md)",
-                ]
-            )
-            + " |"
-        )
+        ours = ("--" if value[c] is None else f"{value[c]:.{table.digits}f}" for c in columns)
+        spread = (value.get(f"{c} range") or "--" for c in columns)
+        cells = [
+            item["quantity"],
+            " / ".join(f"{v:g}" for v in paper),
+            " / ".join(ours),
+            " / ".join(spread),
+            str(value.get("Trainings") or "--"),
+            f"[{item['group']}](docs/results/{item['group']}.md)",
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
