@@ -1,6 +1,6 @@
 """Sweep speed-up: the same ``-m`` sweep with one launcher worker and with one per core.
 
-    python bench/sweep.py                        # 4 planners × astro1 × 2 trials, quick profile
+    python bench/sweep.py                        # 6 planners × 5 scenarios × 2 trials, quick
     python bench/sweep.py --sweep planner=baseline,trajectory_both --args profile=quick trials=5
     python bench/sweep.py --paper --cache ~/.cache/parce_bench --no-warm-up --workers 2
 
@@ -10,9 +10,15 @@ themselves and not a build one of them pays for. Then runs the sweep with
 ``hydra.launcher.n_jobs=1`` and with ``n_jobs=<cores>`` (each into a folder of its own, on
 that warm cache) and prints both wall times and the speed-up. Each job gets one torch
 thread either way (the sweep default), so the ratio shows how well jobs run side by side.
+The default sweep has the paper benchmark's 30 jobs (every registered planner × every
+scenario) on the quick profile, 2 trials each: enough jobs that two workers share them
+evenly. Beside each sweep's time it prints where the time went: before the first job
+started (the command's start and the pre-check of every job's config, one process), the
+jobs, after the last one ended; and the jobs' own seconds added up, which grow when jobs
+slow each other down side by side.
 
-``--paper`` times the paper's benchmark: every registered planner (the paper's six) × every
-scenario (five), one job each, 10 trials per job on the default profile (300 trials).
+``--paper`` times the paper's benchmark itself: the same 30 jobs with 10 trials each on the
+default profile (300 trials).
 ``--cache`` runs on an existing cache instead of a fresh one (with ``--no-warm-up`` when it
 already holds what the jobs need), and ``--workers`` chooses which launcher sizes are timed;
 ``--repeats N`` times each size N times, in the order A B B A A B ..., and divides the
@@ -38,8 +44,9 @@ from baseline_checkout import head_commit
 from parce_bench.registry import planners
 from parce_bench.sim.scenarios import scenario_names
 
-DEFAULT_SWEEP = ["planner=baseline,turning_overall,trajectory_regional,trajectory_both"]
-DEFAULT_ARGS = ["task=navigate", "profile=quick", "scenario=astro1", "trials=2", "torch_threads=1"]
+#: Every registered planner (the paper's six) × every scenario (five): one job each.
+PAPER_SWEEP = [f"planner={','.join(planners.names())}", f"scenario={','.join(scenario_names())}"]
+DEFAULT_ARGS = ["task=navigate", "profile=quick", "trials=2", "torch_threads=1"]
 PAPER_ARGS = ["task=navigate", "estimator=parce", "mapper=parce", "trials=10"]
 
 
@@ -76,6 +83,28 @@ def probe_seconds(repeats: int = 40) -> float:
         torch.set_num_threads(threads)
 
 
+def job_times(folder: Path, started: float, ended: float) -> str:
+    """Where a sweep's wall time went: before its first job started, between the first job's
+    start and the last one's end, after it; and the jobs' own seconds added up (a job starts
+    when Hydra writes its ``.hydra/config.yaml`` and ends when its ``results.json`` is last
+    written). Side by side, jobs that take more seconds each than alone share the machine's
+    memory, caches or clock."""
+    spans = [
+        (
+            job.joinpath(".hydra", "config.yaml").stat().st_mtime,
+            job.joinpath("results.json").stat().st_mtime,
+        )
+        for job in folder.iterdir()
+        if job.joinpath("results.json").is_file()
+    ]
+    first, last = min(s for s, _ in spans), max(e for _, e in spans)
+    return (
+        f"{len(spans)} jobs: {first - started:.1f} s before the first, {last - first:.1f} s of "
+        f"jobs, {ended - last:.1f} s after the last; the jobs' own seconds add up to "
+        f"{sum(e - s for s, e in spans):.1f} s"
+    )
+
+
 def launcher_sizes(text: str) -> list[int]:
     """``"1,2"`` → ``[1, 2]``."""
     return [int(n) for n in text.split(",")]
@@ -83,7 +112,7 @@ def launcher_sizes(text: str) -> list[int]:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--sweep", nargs="*", default=DEFAULT_SWEEP, help="the swept overrides")
+    parser.add_argument("--sweep", nargs="*", default=PAPER_SWEEP, help="the swept overrides")
     parser.add_argument("--args", nargs="*", default=DEFAULT_ARGS, help="fixed overrides")
     parser.add_argument(
         "--paper", action="store_true", help="the 300-trial benchmark (replaces --sweep, --args)"
@@ -115,12 +144,8 @@ def main() -> int:
     options = parser.parse_args()
     if options.repeats < 1 or min(options.workers) < 1:
         parser.error(f"--repeats and --workers need ≥ 1, got {options.repeats}, {options.workers}")
-    if options.paper:  # every registered planner × every scenario
-        options.sweep = [
-            f"planner={','.join(planners.names())}",
-            f"scenario={','.join(scenario_names())}",
-        ]
-        options.args = PAPER_ARGS
+    if options.paper:
+        options.sweep, options.args = PAPER_SWEEP, PAPER_ARGS
     workdir = options.workdir or Path(tempfile.mkdtemp(prefix="parce_bench_sweep_"))
     workdir.mkdir(parents=True, exist_ok=True)
     env = {**os.environ, "PARCE_BENCH_CACHE": str(options.cache or workdir / "cache")}
@@ -138,6 +163,7 @@ def main() -> int:
     probe = probe_seconds() if options.probe else None
     for name, jobs, label in runs:
         folder = workdir / label.replace(" ", "_").replace("#", "")  # a new folder: no job skipped
+        started = time.time()
         took = parce_bench(
             ["-m", *options.sweep, *options.args, f"hydra.launcher.n_jobs={jobs}"]
             + [f"hydra.sweep.dir={folder}"],
@@ -145,7 +171,7 @@ def main() -> int:
             folder.with_suffix(".log"),
         )
         seconds.setdefault(name, []).append(took)
-        line = f"{label}: {took:.1f} s"
+        line = f"{label}: {took:.1f} s ({job_times(folder, started, time.time())})"
         if probe is not None:
             after = probe_seconds()
             units = took / ((probe + after) / 2)
