@@ -15,7 +15,12 @@ scenario) on the quick profile, 2 trials each: enough jobs that two workers shar
 evenly. Beside each sweep's time it prints where the time went: before the first job
 started (the command's start and the pre-check of every job's config, one process), the
 jobs, after the last one ended; and the jobs' own seconds added up, which grow when jobs
-slow each other down side by side.
+slow each other down side by side. Their ratio to the sweep's seconds is how many jobs ran at
+once on average; the ratio of that between the two sizes is the speed-up the launcher gives
+when a job takes as long beside another as alone. Each sweep measures it on itself, so a
+change of the machine's speed between two sweeps does not enter it (one within a sweep
+does); what it leaves out is a slowdown of jobs side by side, which the jobs' own seconds
+and the probe show.
 
 ``--paper`` times the paper's benchmark itself: the same 30 jobs with 10 trials each on the
 default profile (300 trials).
@@ -83,12 +88,12 @@ def probe_seconds(repeats: int = 40) -> float:
         torch.set_num_threads(threads)
 
 
-def job_times(folder: Path, started: float, ended: float) -> str:
+def job_times(folder: Path, started: float, ended: float) -> tuple[str, float]:
     """Where a sweep's wall time went: before its first job started, between the first job's
     start and the last one's end, after it; and the jobs' own seconds added up (a job starts
     when Hydra writes its ``.hydra/config.yaml`` and ends when its ``results.json`` is last
     written). Side by side, jobs that take more seconds each than alone share the machine's
-    memory, caches or clock."""
+    memory, caches or clock. Returns that line and the jobs' own seconds."""
     spans = [
         (
             job.joinpath(".hydra", "config.yaml").stat().st_mtime,
@@ -98,11 +103,11 @@ def job_times(folder: Path, started: float, ended: float) -> str:
         if job.joinpath("results.json").is_file()
     ]
     first, last = min(s for s, _ in spans), max(e for _, e in spans)
+    own = sum(e - s for s, e in spans)
     return (
         f"{len(spans)} jobs: {first - started:.1f} s before the first, {last - first:.1f} s of "
-        f"jobs, {ended - last:.1f} s after the last; the jobs' own seconds add up to "
-        f"{sum(e - s for s, e in spans):.1f} s"
-    )
+        f"jobs, {ended - last:.1f} s after the last; the jobs' own seconds add up to {own:.1f} s"
+    ), own
 
 
 def launcher_sizes(text: str) -> list[int]:
@@ -160,6 +165,7 @@ def main() -> int:
         ]
     seconds: dict[str, list[float]] = {}
     in_probes: dict[str, list[float]] = {}
+    at_once: dict[str, list[float]] = {}  # the jobs' own seconds over the sweep's
     probe = probe_seconds() if options.probe else None
     for name, jobs, label in runs:
         folder = workdir / label.replace(" ", "_").replace("#", "")  # a new folder: no job skipped
@@ -171,7 +177,9 @@ def main() -> int:
             folder.with_suffix(".log"),
         )
         seconds.setdefault(name, []).append(took)
-        line = f"{label}: {took:.1f} s ({job_times(folder, started, time.time())})"
+        split, own = job_times(folder, started, time.time())
+        at_once.setdefault(name, []).append(own / took)
+        line = f"{label}: {took:.1f} s ({split}, {own / took:.2f} at once on average)"
         if probe is not None:
             after = probe_seconds()
             units = took / ((probe + after) / 2)
@@ -186,6 +194,8 @@ def main() -> int:
             if values:
                 one, many = (statistics.median(values[k]) for k in (one_name, many_name))
                 print(f"speed-up 1 → {cores} workers{what}: ×{one / many:.2f}{medians}")
+        one, many = (statistics.median(at_once[k]) for k in (one_name, many_name))
+        print(f"speed-up 1 → {cores} workers from the jobs at once: ×{many / one:.2f}{medians}")
     return 0
 
 
