@@ -170,13 +170,22 @@ def _check_trainable(train: ImageSet, holdout: ImageSet) -> None:
 
 
 def train_classifier(
-    train: ImageSet, holdout: ImageSet, config: TrainConfig, device: torch.device | None = None
-) -> Classifier:
-    """Train a :class:`Classifier` on ID images with cross-entropy on its logits, on
-    ``device`` (default: the CPU)."""
+    train: ImageSet,
+    holdout: ImageSet,
+    config: TrainConfig,
+    device: torch.device | None = None,
+    architecture: Callable[[int, tuple[int, int]], nn.Module] = Classifier,
+) -> nn.Module:
+    """Train a classifier on ID images with cross-entropy on its logits, on ``device``
+    (default: the CPU).
+
+    ``architecture(num_classes, image_size)`` builds the untrained network, after the
+    seed is set; the default is the reference :class:`Classifier`. Another one (a module
+    mapping image batches to logits) is trained by the same recipe.
+    """
     _check_trainable(train, holdout)
     torch.manual_seed(config.seed)
-    net = Classifier(len(train.class_names), train.image_size).to(device or "cpu")
+    net = architecture(len(train.class_names), train.image_size).to(device or "cpu")
 
     def loss(net: nn.Module, batch: Batch) -> torch.Tensor:
         return F.cross_entropy(net(batch[0]), batch[1])

@@ -174,6 +174,27 @@ def test_same_seed_same_weights(quick_dataset):
     assert all(torch.equal(p, q) for p, q in zip(a.parameters(), b.parameters(), strict=True))
 
 
+def test_train_classifier_trains_another_architecture(quick_dataset):
+    train, holdout = quick_dataset["train"], quick_dataset["holdout"]
+    built = []
+
+    def linear(num_classes, image_size):
+        built.append((num_classes, tuple(image_size)))
+        return torch.nn.Sequential(
+            torch.nn.Flatten(), torch.nn.Linear(3 * image_size[0] * image_size[1], num_classes)
+        )
+
+    config = TrainConfig(epochs=2, batch_size=32, seed=5)
+    net = train_classifier(train, holdout, config, architecture=linear)
+    assert built == [(len(train.class_names), tuple(train.image_size))]
+    assert isinstance(net, torch.nn.Sequential) and not net.training
+    assert 1 <= len(net.history_) <= 2
+    torch.manual_seed(config.seed)  # the same seeded start the trainer built it from
+    start = linear(len(train.class_names), train.image_size)
+    assert not torch.equal(start[1].weight, net[1].weight)  # trained, not just built
+    assert accuracy(net, holdout) > 1.5 / len(train.class_names)  # better than chance
+
+
 def test_trained_models_do_not_depend_on_the_runs_thread_count(tmp_path, quick_dataset):
     # a sweep job runs torch on one thread, a plain run on two; the cached models they build
     # under one key must be the same, so training pins profile.training_threads
