@@ -1,7 +1,7 @@
 """Is the terrain classes' accuracy limit in the images or in the classifier?
 
     python docs/scripts/classifier_ceiling.py --seeds 0 3 4 [--profile default] \
-        [--image-size 96x128] [--threads 2] [--cache <folder>]
+        [--image-size 96x128] [--threads 2] [--cache <folder>] [--probe-patience 10]
 
 For each seed, on the profile's dataset (built through the cache), trains the reference
 classifier as the main job does (``TrainConfig.from_profile``, ``profile.training_threads``
@@ -63,9 +63,10 @@ class ProbeNet(nn.Module):
         return self.head(self.body(x))
 
 
-def measure(profile, seed: int, cache, threads: int) -> dict:
+def measure(profile, seed: int, cache, threads: int, probe_patience: int | None = None) -> dict:
     """Train accuracy, test accuracy, epochs and seconds of both networks for one seed, and
-    the probe's test confusion matrix."""
+    the probe's test confusion matrix. ``probe_patience`` replaces the profile's early-stopping
+    patience for the probe (and allows it as many epochs again)."""
     splits = load_dataset(profile, seed, cache, workers=threads)
     train, holdout, test = splits["train"], splits["holdout"], splits["test"]
     row: dict = {"seed": seed, "test_images": len(test)}
@@ -74,6 +75,10 @@ def measure(profile, seed: int, cache, threads: int) -> dict:
         ("probe", ProbeNet, threads),
     ):
         config = TrainConfig.from_profile(profile, seed)
+        if name == "probe" and probe_patience is not None:
+            config = dataclasses.replace(
+                config, patience=probe_patience, epochs=config.epochs + probe_patience
+            )
         start = time.perf_counter()
         with torch_threads(train_threads):
             net = train_classifier(train, holdout, config, architecture=architecture)
@@ -97,6 +102,12 @@ def main(argv: list[str] | None = None) -> list[dict]:
     parser.add_argument("--image-size", help="HxW instead of the profile's, e.g. 96x128")
     parser.add_argument("--threads", type=int, default=2, help="render workers, probe threads")
     parser.add_argument("--cache", help="artifact cache folder (default: $PARCE_BENCH_CACHE)")
+    parser.add_argument(
+        "--probe-patience",
+        type=int,
+        help="the probe's early-stopping patience (default: the profile's), with as many "
+        "more epochs",
+    )
     args = parser.parse_args(argv)
     profile = load_profile(args.profile)
     if args.image_size:
@@ -109,7 +120,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     )
     rows = []
     for seed in args.seeds:
-        row = measure(profile, seed, args.cache, args.threads)
+        row = measure(profile, seed, args.cache, args.threads, args.probe_patience)
         rows.append(row)
         for name in ("reference", "probe"):
             r = row[name]
