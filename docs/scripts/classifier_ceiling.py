@@ -1,7 +1,8 @@
 """Is the terrain classes' accuracy limit in the images or in the classifier?
 
     python docs/scripts/classifier_ceiling.py --seeds 0 3 4 [--profile default] \
-        [--image-size 96x128] [--threads 2] [--cache <folder>] [--probe-patience 10]
+        [--image-size 96x128] [--id-images 8000] [--threads 2] [--cache <folder>] \
+        [--probe-patience 10]
 
 For each seed, on the profile's dataset (built through the cache), trains the reference
 classifier as the main job does (``TrainConfig.from_profile``, ``profile.training_threads``
@@ -100,6 +101,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     parser.add_argument("--profile", default="default", help="quick, default or paper")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0])
     parser.add_argument("--image-size", help="HxW instead of the profile's, e.g. 96x128")
+    parser.add_argument("--id-images", type=int, help="ID images instead of the profile's")
     parser.add_argument("--threads", type=int, default=2, help="render workers, probe threads")
     parser.add_argument("--cache", help="artifact cache folder (default: $PARCE_BENCH_CACHE)")
     parser.add_argument(
@@ -113,6 +115,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
     if args.image_size:
         height, width = (int(v) for v in args.image_size.lower().split("x"))
         profile = dataclasses.replace(profile, image_height=height, image_width=width)
+    if args.id_images:
+        profile = dataclasses.replace(profile, id_images=args.id_images)
     print(
         f"profile {profile.name} ({profile.image_height}×{profile.image_width}), "
         f"{profile.id_images} ID images; torch {torch.__version__}, reference classifier on "
