@@ -374,14 +374,23 @@ def test_a_signal_dropped_inside_a_weakref_callback_still_ends_the_task():
         os.kill(os.getpid(), signal.SIGTERM)
         time.sleep(0.1)  # the handler runs here; its exception is printed and dropped
 
-    with sigterm_as_interrupt():
-        thing = Thing()
-        ref = weakref.ref(thing, callback)
-        del thing  # runs the callback: Python drops the handler's Terminated
-        assert ref() is None
-        with pytest.raises(Terminated):
-            raise_if_interrupted()  # ... which the next checkpoint raises again
+    printed = []  # what reaches the hook that prints dropped exceptions' tracebacks
+    previous_hook, sys.unraisablehook = sys.unraisablehook, printed.append
+    try:
+        with sigterm_as_interrupt():
+            thing = Thing()
+            ref = weakref.ref(thing, callback)
+            del thing  # runs the callback: Python drops the handler's Terminated
+            assert ref() is None
+            with pytest.raises(Terminated):
+                raise_if_interrupted()  # ... which the next checkpoint raises again
+            Thing.__del__ = lambda self: 1 / 0  # not ours: still printed
+            Thing()
+    finally:
+        sys.unraisablehook = previous_hook
     raise_if_interrupted()  # outside the task nothing is pending
+    # no traceback for the kept interrupt (a user saw one from matplotlib's weakref callbacks)
+    assert [type(info.exc_value) for info in printed] == [ZeroDivisionError]
 
 
 def test_a_signal_a_library_replaces_with_its_own_error_still_ends_the_task():

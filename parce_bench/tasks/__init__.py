@@ -213,9 +213,19 @@ def sigterm_as_interrupt(before: Callable[[], None] | None = None) -> Iterator[N
         if not _dropped_there(frame):
             raise _pending[-1]
 
+    previous_hook = sys.unraisablehook
+
+    def unraisable(info: sys.UnraisableHookArgs) -> None:
+        # Python drops an exception raised in a weakref callback or __del__ (any library's,
+        # e.g. matplotlib's transforms) and prints its traceback; ours is kept in _pending
+        # and raised again by raise_if_interrupted, so its traceback says nothing
+        if not any(info.exc_value is kept for kept in _pending):
+            previous_hook(info)
+
     _pending.clear()
     previous = signal.signal(signal.SIGTERM, terminated)
     previous_int = signal.signal(signal.SIGINT, interrupted)
+    sys.unraisablehook = unraisable
     try:
         yield
     except Exception as error:
@@ -226,6 +236,7 @@ def sigterm_as_interrupt(before: Callable[[], None] | None = None) -> Iterator[N
     finally:
         signal.signal(signal.SIGTERM, previous)
         signal.signal(signal.SIGINT, previous_int)
+        sys.unraisablehook = previous_hook
         _pending.clear()
 
 
