@@ -34,3 +34,20 @@ def test_the_reference_row_is_the_main_jobs_classifier(quick_dataset, models, ca
     assert np.trace(confusion) / confusion.sum() == pytest.approx(row["probe"]["test"])
     printed = capsys.readouterr().out
     assert "seed 0 probe" in printed and "confusion (rows: true class" in printed
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--image-size", "96-128"], "--image-size takes HxW"),
+        (["--image-size", "100x128"], "multiples of 8"),
+        (["--profile", "nope"], "Unknown profile 'nope'"),
+        (["--profile", "quick", "--id-images", "3"], "use profile.id_images ≥"),
+    ],
+)
+def test_user_mistakes_end_in_one_line(argv, message, capsys):
+    with pytest.raises(SystemExit) as ended:
+        _script().main(argv)
+    assert ended.value.code == 2
+    error = capsys.readouterr().err
+    assert message in error and "Traceback" not in error

@@ -372,7 +372,7 @@ def test_a_signal_dropped_inside_a_weakref_callback_still_ends_the_task():
 
     def callback(_ref):  # SIGTERM lands while Python runs a weakref callback
         os.kill(os.getpid(), signal.SIGTERM)
-        time.sleep(0.1)  # the handler runs here; its exception is printed and dropped
+        time.sleep(0.1)  # the handler runs here; Python drops its exception
 
     printed = []  # what reaches the hook that prints dropped exceptions' tracebacks
     previous_hook, sys.unraisablehook = sys.unraisablehook, printed.append
@@ -389,7 +389,7 @@ def test_a_signal_dropped_inside_a_weakref_callback_still_ends_the_task():
     finally:
         sys.unraisablehook = previous_hook
     raise_if_interrupted()  # outside the task nothing is pending
-    # no traceback for the kept interrupt (a user saw one from matplotlib's weakref callbacks)
+    # no traceback for the kept interrupt (CI printed one from matplotlib's weakref callbacks)
     assert [type(info.exc_value) for info in printed] == [ZeroDivisionError]
 
 

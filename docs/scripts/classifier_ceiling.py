@@ -1,4 +1,4 @@
-"""Is the terrain classes' accuracy limit in the images or in the classifier?
+r"""Is the terrain classes' accuracy limit in the images or in the classifier?
 
     python docs/scripts/classifier_ceiling.py --seeds 0 3 4 [--profile default] \
         [--image-size 96x128] [--id-images 8000] [--threads 2] [--cache <folder>] \
@@ -27,6 +27,7 @@ import torch
 from torch import nn
 
 from parce_bench.data import load_dataset
+from parce_bench.errors import USER_ERRORS
 from parce_bench.metrics import confusion_matrix
 from parce_bench.models import Classifier
 from parce_bench.profile import load_profile
@@ -111,12 +112,20 @@ def main(argv: list[str] | None = None) -> list[dict]:
         "more epochs",
     )
     args = parser.parse_args(argv)
-    profile = load_profile(args.profile)
+    changes = {} if args.id_images is None else {"id_images": args.id_images}
     if args.image_size:
-        height, width = (int(v) for v in args.image_size.lower().split("x"))
-        profile = dataclasses.replace(profile, image_height=height, image_width=width)
-    if args.id_images:
-        profile = dataclasses.replace(profile, id_images=args.id_images)
+        size = args.image_size.lower().split("x")
+        if len(size) != 2 or not all(v.isdigit() for v in size):
+            parser.error(f"--image-size takes HxW, e.g. 96x128; got {args.image_size!r}")
+        changes.update(image_height=int(size[0]), image_width=int(size[1]))
+    try:  # user mistakes (an unknown profile, a bad size or count) end in one line
+        return _run(dataclasses.replace(load_profile(args.profile), **changes), args)
+    except USER_ERRORS as error:
+        parser.error(str(error))
+
+
+def _run(profile, args: argparse.Namespace) -> list[dict]:
+    """Measure every seed of ``args`` on ``profile`` and print the rows and a summary."""
     print(
         f"profile {profile.name} ({profile.image_height}×{profile.image_width}), "
         f"{profile.id_images} ID images; torch {torch.__version__}, reference classifier on "
